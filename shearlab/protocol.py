@@ -374,13 +374,16 @@ class YieldLocusTest:
                 "stage_options": self.stage_options}
 
     def run(self, material, cell=None, fidelity: Fidelity | str = "quick", *, out: str | Path | None = None,
-            seed: int = 1, jobs: int = 1, resume: bool = False, progress: Progress | None = None):
+            seed: int = 1, jobs: int = 1, resume: bool = False, progress: Progress | None = None,
+            scheduler=None):
         """Run the test; returns a :class:`shearlab.run.Result` (``.locus``, ``.records``,
-        ``.report(path)``). With ``out`` every stage is checkpointed there."""
+        ``.report(path)``). With ``out`` every stage is checkpointed there. In saved-preshear
+        mode the shear points run on ``jobs`` local processes or on the Dask cluster at
+        ``scheduler``; in ASTM mode they depend on each other and run in order."""
         from shearlab.run import run_test
 
         return run_test(self, material, cell=cell, fidelity=fidelity, out=out, seed=seed, jobs=jobs,
-                        resume=resume, progress=progress)
+                        resume=resume, progress=progress, scheduler=scheduler)
 
 
 @dataclass(frozen=True)

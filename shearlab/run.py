@@ -13,16 +13,15 @@ plan, evaluates the shear points with :mod:`shearlab.analysis` and returns a
   ``report.pdf`` (:func:`shearlab.report.write_report`).
 
 In ``saved-preshear`` mode the shear points start from one saved presheared state and are
-independent: with ``jobs > 1`` they run in parallel processes (each single-threaded).
+independent: with ``jobs > 1`` they run in parallel processes (each single-threaded), and
+with ``scheduler`` on a Dask cluster (:mod:`shearlab.tasks`).
 A killed run resumed with the same seed and thread count repeats the uninterrupted run.
 """
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import json
 import math
-import multiprocessing
 import os
 import pickle
 import platform
@@ -40,6 +39,7 @@ from shearlab.errors import InputError
 from shearlab.fidelity import Fidelity
 from shearlab.material import Material
 from shearlab.protocol import Progress, StageResult, YieldLocusTest, _no_progress
+from shearlab.tasks import check_scheduler, run_tasks
 from shearlab.vtk import write_particles_vtk
 
 CHECKPOINT = "checkpoint.pkl"
@@ -173,24 +173,27 @@ def _timed_stage(model: CellModel, label: str, stage, fidelity: Fidelity,
 
 
 def _run_point(payload: bytes) -> bytes:
-    """Worker: unload and shear one point from a pickled presheared model."""
-    model, stages, fidelity = pickle.loads(payload)
-    numba.set_num_threads(1)
-    model.scene.threads = 1
+    """Task: unload and shear one point from a pickled presheared model (single-threaded when
+    it runs beside other points)."""
+    model, stages, fidelity, threads = pickle.loads(payload)
+    model.scene.threads = threads
     results = [_timed_stage(model, label, stage, fidelity) for label, stage in stages]
     return pickle.dumps((results, model))
 
 
 def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | None = None,
              fidelity: Fidelity | str = "quick", out: str | Path | None = None, seed: int = 1,
-             jobs: int = 1, resume: bool = False, progress: Progress | None = None) -> Result:
-    """Run ``test`` on ``material``; see the module docstring."""
+             jobs: int = 1, resume: bool = False, progress: Progress | None = None,
+             scheduler=None) -> Result:
+    """Run ``test`` on ``material``; see the module docstring. ``scheduler`` (a Dask address
+    or ``distributed.Client``) sends the independent shear points to a Dask cluster."""
     progress = progress or _no_progress
     fidelity = Fidelity.load(fidelity) if isinstance(fidelity, (str, Path)) else fidelity
     cell = cell or fidelity.cell
     out = Path(out) if out is not None else None
     if not (1 <= jobs <= 64):
         raise InputError(f"--jobs = {jobs}: allowed 1 … 64")
+    check_scheduler(scheduler)
     plan = test.plan()
     t_start = time.perf_counter()
     state = None
@@ -233,38 +236,31 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
         _write_stage_files(out, model, result)
         _save(out, state)
     if pending_points:
-        _run_points(state, pending_points, fidelity, jobs, out, progress)
+        _run_points(state, pending_points, fidelity, jobs, out, progress, scheduler)
     wall = time.perf_counter() - t_start
     return _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wall, out)
 
 
-def _run_points(state, pending, fidelity, jobs, out, progress) -> None:
-    """Shear points from the saved presheared state, in parallel processes when jobs > 1."""
+def _run_points(state, pending, fidelity, jobs, out, progress, scheduler=None) -> None:
+    """Shear points from the saved presheared state: in this process (``jobs`` 1), in ``jobs``
+    local processes, or on a Dask cluster (``scheduler``). Each finished point is checkpointed
+    as it arrives, so a failed or killed point never costs a finished one."""
     groups: dict[str, list] = {}
     for label, stage in pending:
         groups.setdefault(label.split("-")[1], []).append((label, stage))
     done_labels = {r.label for r in state["results"]}
-    todo = [g for key, g in sorted(groups.items()) if not all(lbl in done_labels for lbl, _ in g)]
-    if jobs <= 1:
-        for group in todo:
-            model = pickle.loads(state["saved_preshear"])
-            for label, stage in group:
-                r = _timed_stage(model, label, stage, fidelity, progress)
-                state["results"].append(r)
-                _write_stage_files(out, model, r)
-            _save(out, state)
-        return
-    context = multiprocessing.get_context("spawn")  # OpenMP threads do not survive a fork
-    with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-        futures = {pool.submit(_run_point, pickle.dumps((pickle.loads(state["saved_preshear"]), g, fidelity))): g
-                   for g in todo}
-        for future in cf.as_completed(futures):
-            results, model = pickle.loads(future.result())
-            for r in results:
-                state["results"].append(r)
-                _write_stage_files(out, model, r)
-                progress(r.label, 1.0, f"τ {r.tau_kpa or 0:.2f} kPa")
-            _save(out, state)
+    todo = {key: g for key, g in sorted(groups.items()) if not all(lbl in done_labels for lbl, _ in g)}
+    parallel = scheduler is not None or (jobs > 1 and len(todo) > 1)
+    threads = 1 if parallel else state["model"].scene.threads
+    payloads = {key: pickle.dumps((pickle.loads(state["saved_preshear"]), group, fidelity, threads))
+                for key, group in todo.items()}
+    for _key, blob in run_tasks(_run_point, payloads, jobs=jobs, scheduler=scheduler):
+        results, model = pickle.loads(blob)
+        for r in results:
+            state["results"].append(r)
+            _write_stage_files(out, model, r)
+            progress(r.label, 1.0, f"τ {r.tau_kpa or 0:.2f} kPa")
+        _save(out, state)
 
 
 def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wall, out) -> Result:

@@ -59,11 +59,13 @@ def run_command(
     resume: bool = typer.Option(False, help="continue an interrupted run in --out"),
     seed: int = typer.Option(1, help="random seed of the filling"),
     sigma_pre_kpa: float = typer.Option(None, help="consolidation stress, overriding the protocol's"),
+    scheduler: str = typer.Option(None, help="Dask scheduler address (tcp://host:8786) for the shear points"),
 ) -> None:
     """Run a virtual Schulze ring shear test (ASTM D6773) and write its report."""
     from shearlab.fidelity import Fidelity
     from shearlab.material import Material
     from shearlab.protocol import load_protocol
+    from shearlab.tasks import check_scheduler
 
     try:  # everything the run needs is read and checked before anything is compiled
         material = Material.from_yaml(card)
@@ -73,6 +75,7 @@ def run_command(
             out = Path("runs") / f"{card.stem}-{fid.name}"
         if not (1 <= jobs <= 64):
             raise InputError(f"--jobs = {jobs}: allowed 1 … 64")
+        check_scheduler(scheduler)
     except InputError as error:
         _fail(str(error))
     typer.echo(f"shearlab run: {material.name} | {test.name} ({test.mode}) at σ_pre = "
@@ -80,7 +83,7 @@ def run_command(
     try:
         with _StageProgress() as progress:
             result = test.run(material, fid.cell, fid, out=out, seed=seed, jobs=jobs, resume=resume,
-                              progress=progress)
+                              progress=progress, scheduler=scheduler)
     except InputError as error:
         _fail(str(error))
     except SimulationError as error:

@@ -505,6 +505,9 @@ class Scene:
         interval_acc = np.zeros((nw + 1, 4))
         first_step = self.step_count
         previous_threads = numba.get_num_threads()
+        # a scene saved on a machine (or with NUMBA_NUM_THREADS) allowing more threads runs
+        # on what this process has; only round-off differs
+        self.threads = min(self.threads, numba.config.NUMBA_NUM_THREADS)
         numba.set_num_threads(self.threads)
         try:
             done = 0

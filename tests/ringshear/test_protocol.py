@@ -130,15 +130,96 @@ def test_bad_card_and_fidelity_on_the_command_line(tmp_path):
     assert not (tmp_path / "never").exists()
 
 
-def test_parallel_shear_points_equal_the_serial_ones(test_material, tmp_path):
-    """saved-preshear with --jobs 2: the points run in two processes and give exactly the
-    points of the serial run (single-threaded engines, the same saved state)."""
+@pytest.fixture(scope="module")
+def single_thread_runs(test_material, tmp_path_factory):
+    """The small locus with single-threaded engines: serial, and its points on 2 processes."""
     from dataclasses import replace
 
     fidelity = replace(TEST_FIDELITY, threads=1)
+    out = tmp_path_factory.mktemp("single-thread")
     test = small_test()
-    serial = test.run(test_material, TEST_CELL, fidelity, out=tmp_path / "serial", seed=4)
-    parallel = test.run(test_material, TEST_CELL, fidelity, out=tmp_path / "parallel", seed=4, jobs=2)
+    serial = test.run(test_material, TEST_CELL, fidelity, out=out / "serial", seed=4)
+    parallel = test.run(test_material, TEST_CELL, fidelity, out=out / "parallel", seed=4, jobs=2)
+    return fidelity, serial, parallel
+
+
+def test_parallel_shear_points_equal_the_serial_ones(single_thread_runs):
+    """saved-preshear with --jobs 2: the points run in two processes and give exactly the
+    points of the serial run (single-threaded engines, the same saved state)."""
+    _, serial, parallel = single_thread_runs
     pd.testing.assert_frame_equal(serial.shear_points.reset_index(drop=True),
                                   parallel.shear_points.reset_index(drop=True))
     assert parallel.facts["jobs"] == 2
+
+
+def test_shear_points_on_a_dask_cluster_equal_the_serial_ones(test_material, single_thread_runs, tmp_path):
+    """--scheduler: the points go to a Dask cluster (a LocalCluster here) and come back equal."""
+    distributed = pytest.importorskip("distributed")
+    fidelity, serial, _ = single_thread_runs
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        result = small_test().run(test_material, TEST_CELL, fidelity, out=tmp_path / "dask", seed=4,
+                                  scheduler=cluster.scheduler_address)
+    pd.testing.assert_frame_equal(serial.shear_points.reset_index(drop=True),
+                                  result.shear_points.reset_index(drop=True))
+
+
+def test_a_failed_point_costs_no_finished_point(test_material, finished_run, tmp_path, monkeypatch):
+    """One shear point fails: the others are checkpointed, the run stops naming the failed
+    point, and the restart computes only that point and gives the uninterrupted run's points."""
+    from shearlab import run as run_module
+    from shearlab.errors import SimulationError
+    from shearlab.tasks import TaskFailure
+
+    reference, _ = finished_run
+    original = run_module._run_point
+    calls = []
+    failed = []
+
+    def flaky(payload):
+        model, stages, fidelity, threads = pickle.loads(payload)
+        calls.append(stages[0][0])
+        if stages[0][0] == "unload-2" and not failed:
+            failed.append(True)
+            raise SimulationError("a worker died")
+        return original(payload)
+
+    monkeypatch.setattr(run_module, "_run_point", flaky)
+    out = tmp_path / "flaky"
+    with pytest.raises(TaskFailure, match="a worker died"):
+        small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3)
+    with open(out / CHECKPOINT, "rb") as handle:
+        state = pickle.load(handle)
+    assert {"shear-1", "shear-3"} <= {r.label for r in state["results"]}
+    assert "shear-2" not in {r.label for r in state["results"]}
+    calls.clear()
+    resumed = small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3, resume=True)
+    assert calls == ["unload-2"]
+    pd.testing.assert_frame_equal(resumed.shear_points.reset_index(drop=True),
+                                  reference.shear_points.reset_index(drop=True))
+
+
+def test_task_runner_delivers_finished_tasks_before_the_failure():
+    from shearlab.tasks import TaskFailure, run_tasks
+
+    seen = []
+    with pytest.raises(TaskFailure, match="b: SimulationError"):
+        for key, value in run_tasks(_fails_on_b, {"a": 1, "b": 2, "c": 3}):
+            seen.append((key, value))
+    assert seen == [("a", 2), ("c", 6)]
+
+
+def test_bad_scheduler_address_is_one_line(tmp_path):
+    runner = CliRunner()
+    result = runner.invoke(app, ["run", str(ROOT / "materials" / "copper-ore-8mc.yaml"), "--scheduler",
+                                 "localhost:8786", "--out", str(tmp_path / "never")])
+    assert result.exit_code == 2 and "--scheduler" in result.stderr and "tcp://" in result.stderr
+    assert not (tmp_path / "never").exists()
+
+
+def _fails_on_b(value):
+    from shearlab.errors import SimulationError
+
+    if value == 2:
+        raise SimulationError("no")
+    return 2 * value

@@ -229,9 +229,17 @@ def build_cell(cell: RingShearCell, material: Material, *, seed: int = 1, dt_saf
     radii = material.sample_radii(n, rng)
     bar_height = cell.bar_height(material)
     particle_volume = float(np.sum(4.0 / 3.0 * math.pi * radii**3))
-    height = particle_volume / (insertion_fraction * cell.area_m2)
+    # random sequential insertion jams near 0.38 of the volume its centres can reach; in a
+    # shallow or narrow cell the walls take a large part of it, so size the region on the
+    # centres' annulus and add the two end layers
+    r_max = float(radii.max())
+    centre_area = math.pi * ((cell.outer_radius_m - r_max) ** 2 - (cell.inner_radius_m + r_max) ** 2)
+    if centre_area <= 0.0:
+        raise InputError(f"cell: outer_radius_mm - inner_radius_mm = {1e3 * (cell.outer_radius_m - cell.inner_radius_m):g}: "
+                         f"allowed more than the largest particle diameter ({2e3 * r_max:g} mm)")
+    height = particle_volume / (insertion_fraction * centre_area)
     z0 = bar_height
-    z1 = z0 + 1.15 * height
+    z1 = z0 + 1.15 * height + 2.0 * r_max
     pos = insert_spheres(radii, "annulus", (cell.inner_radius_m, cell.outer_radius_m, z0, z1),
                          seed=int(rng.integers(2**31)))
     lid_z = z1 + bar_height + 2e-3

@@ -24,7 +24,9 @@ def _main() -> None:
 from shearlab.material_cli import validate_command  # noqa: E402
 from shearlab.report.cli_evaluate import evaluate_command  # noqa: E402
 from shearlab.run_cli import run_command  # noqa: E402
+from shearlab.study_cli import study_command  # noqa: E402
 
 app.command("run")(run_command)
 app.command("validate")(validate_command)
 app.command("evaluate")(evaluate_command)
+app.command("study")(study_command)

@@ -18,7 +18,9 @@ here; a path to any such file works too. Knobs (units in the keys):
 * ``sample_displacement_mm``: the resolution of the shear records;
 * ``steady_tolerance``: the preshear steady-state tolerance (relative change of τ between
   consecutive windows);
-* ``threads``: engine threads per run (default: all).
+* ``threads``: engine threads per run (default: all);
+* ``replicas``: how many fillings (seeds) ``shearlab study`` runs at this fidelity to
+  measure the spread of its outputs (default 2; ``--replicas`` overrides).
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ class Fidelity:
     sample_displacement_mm: float = 0.1
     steady_tolerance: float = 0.02
     threads: int | None = None
+    replicas: int = 2
     source: str = "<fidelity>"
 
     def to_dict(self) -> dict:
@@ -72,7 +75,7 @@ class Fidelity:
             "stiffness_scale": (1e-6, 10.0), "shear_velocity_mm_s": (1e-3, 5000.0),
             "dt_safety": (1e-3, 1.0), "servo_speed_mm_s": (1e-3, 5000.0),
             "sample_displacement_mm": (1e-4, 10.0), "steady_tolerance": (1e-5, 0.5),
-            "threads": (1, 256),
+            "threads": (1, 256), "replicas": (1, 100),
         }
         values = {}
         for key, value in data.items():
@@ -87,6 +90,6 @@ class Fidelity:
             low, high = spec[key]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (low <= value <= high):
                 raise InputError(f"{source}: {key} = {value!r}: allowed a number in [{low}, {high}]")
-            values[key] = int(value) if key == "threads" else float(value)
+            values[key] = int(value) if key in ("threads", "replicas") else float(value)
         values.setdefault("cell", RingShearCell.standard())
         return cls(name=str(data.get("name", Path(source).stem)), source=source, **values)

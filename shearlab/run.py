@@ -138,8 +138,10 @@ def inertial_number(velocity_m_s: float, sigma_pa: float, diameter_m: float, den
 
 
 def _identity(test, material, cell, fidelity, seed) -> str:
-    """What a checkpoint must match to be resumed: the test, card, cell, fidelity and seed."""
-    return json.dumps([test.to_dict(), material.to_dict(), cell.describe(), fidelity.to_dict(), seed],
+    """What a checkpoint must match to be resumed: the test, card, cell, fidelity and seed
+    (the fidelity's replica count is a study's knob and does not change a run)."""
+    knobs = {k: v for k, v in fidelity.to_dict().items() if k != "replicas"}
+    return json.dumps([test.to_dict(), material.to_dict(), cell.describe(), knobs, seed],
                       sort_keys=True, default=str)
 
 
@@ -265,6 +267,7 @@ def _run_points(state, pending, fidelity, jobs, out, progress, scheduler=None) -
 
 def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wall, out) -> Result:
     from shearlab.analysis import evaluate_test
+    from shearlab.study import error_estimate_for
 
     order = {label: i for i, label in enumerate(state["plan"])}
     stages = sorted(state["results"], key=lambda r: order[r.label])
@@ -304,7 +307,7 @@ def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wal
         "physics": scene.physics,
         "versions": {"shearlab": shearlab.__version__, "numba": numba.__version__,
                      "numpy": np.__version__, "python": platform.python_version()},
-        "error_estimate": "none measured yet for this fidelity (shearlab study has not been run)",
+        "error_estimate": error_estimate_for(fidelity, material.name),
         "note": note,
     }
     ref = material.reference

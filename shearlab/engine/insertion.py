@@ -120,7 +120,8 @@ def insert_spheres(radii, region: str, bounds, *, seed: int = 0, max_attempts: i
     pos, placed = _insert(radii[order], kind, b, int(seed), int(max_attempts), float(gap))
     if placed < radii.size:
         raise InputError(f"insertion: only {placed} of {radii.size} spheres fitted into the "
-                         f"{region} {tuple(np.round(b, 6))}: allowed a larger region or fewer spheres")
+                         f"{region} {tuple(round(float(v), 6) for v in b)} m: allowed a larger region or "
+                         f"fewer spheres")
     out = np.empty_like(pos)
     out[order] = pos
     return out

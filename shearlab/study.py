@@ -1,0 +1,305 @@
+"""Error against run time: one card, one test, a ladder of fidelities, replicas at each rung.
+
+``run_study(material, test, fidelities, ...)`` runs every (rung, replica) as an independent
+task (:mod:`shearlab.tasks`: local processes or a Dask cluster), each a full
+:func:`shearlab.run.run_test` with its own seed and single-threaded engine, so that wall
+times compare across rungs whatever ran beside them. It then tabulates, per rung: wall time,
+particle-steps, where the time went (fill, consolidation, preshear, shear points) and each
+output (τc, φlin, φe, σc, σ1, ffc) as the replica mean, the replica spread (sample standard
+deviation) and the error against the finest rung (the last of the ladder): ``mean(rung) -
+mean(finest)``, in degrees for angles and relative for stresses and ffc.
+
+The recommendation is the cheapest rung (mean wall time) whose errors are inside the
+tolerances on the outputs that decide (defaults, as the user asked: 1° on φlin and φe, 10 %
+on τc and σc). σ1 and ffc are tabulated but do not decide: ffc inherits σc's error and σ1
+is set by the preshear point. The finest rung always qualifies, so there is always an
+answer; it is only as good as the finest rung is, which the table shows by its spread.
+
+Outputs in ``out``: ``<rung>/seed-<k>/`` (each task's run folder, with ``task.json`` once
+finished: a restarted study never recomputes a finished task), ``study_runs.csv`` (one row
+per task), ``study.csv`` (one row per rung), ``study.md`` (the table), ``study.png``
+(outputs against wall time) and ``error_estimates.json``, which ``shearlab run`` reads to
+state the error of its fidelity (:func:`error_estimate_for`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from shearlab.errors import InputError
+from shearlab.fidelity import Fidelity
+from shearlab.material import Material
+from shearlab.protocol import YieldLocusTest
+from shearlab.tasks import check_scheduler, run_tasks
+
+STUDY_DIR = Path(__file__).resolve().parents[1] / "reports" / "study"
+
+# output: (label, how its error is measured, decides the recommendation)
+OUTPUTS = {
+    "tau_c_kpa": ("τc [kPa]", "relative", True),
+    "phi_lin_deg": ("φlin [°]", "absolute", True),
+    "phi_e_deg": ("φe [°]", "absolute", True),
+    "sigma_c_kpa": ("σc [kPa]", "relative", True),
+    "sigma_1_kpa": ("σ1 [kPa]", "relative", False),
+    "ffc": ("ffc [-]", "relative", False),
+}
+STAGE_GROUPS = ("fill", "consolidate", "preshear", "points")
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Allowed error against the finest rung: degrees on angles, a fraction on stresses."""
+
+    angle_deg: float = 1.0
+    relative: float = 0.10
+
+    def __post_init__(self):
+        if not (0.0 < self.angle_deg <= 45.0):
+            raise InputError(f"--tolerance-deg = {self.angle_deg}: allowed (0, 45] degrees")
+        if not (0.0 < self.relative <= 10.0):
+            raise InputError(f"--tolerance-rel = {self.relative}: allowed (0, 10] (a fraction)")
+
+    def of(self, output: str) -> float:
+        return self.angle_deg if OUTPUTS[output][1] == "absolute" else self.relative
+
+
+@dataclass
+class StudyResult:
+    runs: pd.DataFrame
+    table: pd.DataFrame
+    recommended: str
+    finest: str
+    tolerances: Tolerances
+    out: Path | None = None
+    facts: dict = field(default_factory=dict)
+
+    def markdown(self) -> str:
+        return study_markdown(self.table, self.recommended, self.finest, self.tolerances)
+
+
+def _task(payload) -> dict:
+    """One (rung, replica): a full run in its own folder; returns its summary row."""
+    test, material, fidelity, seed, out = payload
+    from shearlab.run import CHECKPOINT, run_test
+
+    out = Path(out)
+    t0 = time.perf_counter()
+    result = run_test(test, material, fidelity=fidelity, out=out, seed=seed, jobs=1,
+                      resume=(out / CHECKPOINT).exists())
+    row = {"fidelity": fidelity.name, "seed": seed, "wall_time_s": result.facts["wall_time_s"],
+           "task_time_s": time.perf_counter() - t0, "particles": result.facts["particles"],
+           "particle_steps": result.facts["particle_steps"], "steps": result.facts["steps"],
+           "inertial_number": result.facts["inertial_number"], "evaluated": result.locus is not None}
+    times = dict.fromkeys(STAGE_GROUPS, 0.0)
+    for stage in result.facts["stages"]:
+        kind = stage["kind"] if stage["kind"] in ("fill", "consolidate", "preshear") else "points"
+        times[kind] += stage["wall_time_s"] or 0.0
+    row.update({f"time_{k}_s": v for k, v in times.items()})
+    for name in OUTPUTS:
+        value = getattr(result.locus, name, None) if result.locus is not None else None
+        row[name] = float("nan") if value is None else float(value)
+    (out / "task.json").write_text(json.dumps(row, indent=1))
+    return row
+
+
+def run_study(material: Material, test: YieldLocusTest, fidelities: list[Fidelity], *,
+              replicas: int | None = None, out: str | Path | None = None, jobs: int = 1,
+              scheduler=None, tolerances: Tolerances | None = None, progress=None) -> StudyResult:
+    """Run the ladder (cheapest first, finest last); see the module docstring."""
+    tolerances = tolerances or Tolerances()
+    if len(fidelities) < 2:
+        raise InputError(f"--fidelities = {','.join(f.name for f in fidelities)}: allowed two or more "
+                         f"rungs, quickest first and finest last")
+    names = [f.name for f in fidelities]
+    if len(set(names)) != len(names):
+        raise InputError(f"--fidelities = {','.join(names)}: a rung appears twice; allowed distinct names")
+    if replicas is not None and not (1 <= replicas <= 100):
+        raise InputError(f"--replicas = {replicas}: allowed 1 … 100")
+    if not (1 <= jobs <= 64):
+        raise InputError(f"--jobs = {jobs}: allowed 1 … 64")
+    check_scheduler(scheduler)
+    out = Path(out) if out is not None else Path("runs") / f"study-{material.name}"
+    out.mkdir(parents=True, exist_ok=True)
+    rows, payloads = [], {}
+    for fidelity in fidelities:
+        single = replace(fidelity, threads=1)  # comparable wall times, whatever runs beside
+        for k in range(replicas or fidelity.replicas):
+            folder = out / fidelity.name / f"seed-{k + 1}"
+            done = folder / "task.json"
+            if done.exists():
+                rows.append(json.loads(done.read_text()))
+            else:
+                payloads[(fidelity.name, k + 1)] = (test, material, single, k + 1, str(folder))
+    for key, row in run_tasks(_task, payloads, jobs=jobs, scheduler=scheduler):
+        rows.append(row)
+        if progress is not None:
+            progress(key, row)
+    runs = pd.DataFrame(rows)
+    runs["rung"] = runs.fidelity.map({n: i for i, n in enumerate(names)})
+    runs = runs.sort_values(["rung", "seed"]).drop(columns="rung").reset_index(drop=True)
+    table = summarise(runs, names, tolerances)
+    recommended = recommend(table, tolerances)
+    result = StudyResult(runs, table, recommended, names[-1], tolerances, out,
+                         facts={"material": material.name, "card": material.card_path, "test": test.to_dict(),
+                                "fidelities": {f.name: f.to_dict() for f in fidelities}})
+    write_study(result)
+    return result
+
+
+def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> pd.DataFrame:
+    """One row per rung: cost, time split, and per output mean, spread and error vs the finest."""
+    finest = runs[runs.fidelity == names[-1]]
+    rows = []
+    for name in names:
+        group = runs[runs.fidelity == name]
+        row = {"fidelity": name, "replicas": len(group), "evaluated": int(group.evaluated.sum()),
+               "wall_time_s": group.wall_time_s.mean(), "particle_steps": group.particle_steps.mean(),
+               "particles": group.particles.mean(), "inertial_number": group.inertial_number.mean()}
+        total = sum(group[f"time_{k}_s"].mean() for k in STAGE_GROUPS) or float("nan")
+        for k in STAGE_GROUPS:
+            row[f"share_{k}"] = group[f"time_{k}_s"].mean() / total
+        inside = True
+        for output, (_, kind, decides) in OUTPUTS.items():
+            values = group[output].dropna()
+            reference = finest[output].dropna().mean()
+            mean = values.mean() if len(values) else float("nan")
+            row[output] = mean
+            row[f"{output}_spread"] = values.std(ddof=1) if len(values) >= 2 else float("nan")
+            error = mean - reference
+            if kind == "relative":
+                error = error / abs(reference) if reference not in (0.0,) and np.isfinite(reference) else float("nan")
+            row[f"{output}_error"] = error
+            if decides:
+                ok = bool(np.isfinite(error) and abs(error) <= tolerances.of(output))
+                row[f"{output}_ok"] = ok
+                inside &= ok or name == names[-1]
+        row["within_tolerance"] = inside
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def recommend(table: pd.DataFrame, tolerances: Tolerances) -> str:
+    """The cheapest rung inside the tolerances (the finest rung always is)."""
+    inside = table[table.within_tolerance]
+    return str(inside.sort_values("wall_time_s").iloc[0].fidelity)
+
+
+def _cell(value, digits=2) -> str:
+    return "–" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.{digits}f}"
+
+
+def study_markdown(table: pd.DataFrame, recommended: str, finest: str, tolerances: Tolerances) -> str:
+    lines = ["| fidelity | replicas | wall time [s] | particle-steps | " +
+             " | ".join(OUTPUTS[o][0] + " mean ± spread (error)" for o in OUTPUTS) + " | time: fill / consol. / preshear / points |",
+             "|" + "---|" * (5 + len(OUTPUTS))]
+    for _, r in table.iterrows():
+        cells = []
+        for o, (_, kind, _) in OUTPUTS.items():
+            error = r[f"{o}_error"]
+            err = ("–" if not math.isfinite(error) else
+                   (f"{error:+.1f}°" if kind == "absolute" else f"{100 * error:+.0f} %"))
+            cells.append(f"{_cell(r[o])} ± {_cell(r[f'{o}_spread'])} ({err})")
+        share = " / ".join(f"{100 * r[f'share_{k}']:.0f} %" for k in STAGE_GROUPS)
+        name = f"**{r.fidelity}**" if r.fidelity == recommended else r.fidelity
+        lines.append(f"| {name} | {r.replicas} | {r.wall_time_s:.0f} | {r.particle_steps:.3g} | "
+                     + " | ".join(cells) + f" | {share} |")
+    lines.append("")
+    lines.append(f"Errors against `{finest}` (the finest rung); tolerances {tolerances.angle_deg:g}° on φlin "
+                 f"and φe, {100 * tolerances.relative:g} % on τc and σc. Recommended (cheapest inside them): "
+                 f"**{recommended}**. Spread = sample standard deviation over the replicas (seeds).")
+    return "\n".join(lines)
+
+
+def write_study(result: StudyResult) -> None:
+    out = result.out
+    result.runs.to_csv(out / "study_runs.csv", index=False)
+    result.table.to_csv(out / "study.csv", index=False)
+    (out / "study.md").write_text(result.markdown() + "\n")
+    estimates = {"material": result.facts["material"], "test": result.facts["test"],
+                 "finest": result.finest, "recommended": result.recommended,
+                 "tolerances": {"angle_deg": result.tolerances.angle_deg, "relative": result.tolerances.relative},
+                 "rungs": {}}
+    for _, r in result.table.iterrows():
+        estimates["rungs"][r.fidelity] = {
+            "replicas": int(r.replicas), "wall_time_s": float(r.wall_time_s),
+            **{f"{o}_error": _finite(r[f"{o}_error"]) for o in OUTPUTS},
+            **{f"{o}_spread": _finite(r[f"{o}_spread"]) for o in OUTPUTS}}
+    (out / "error_estimates.json").write_text(json.dumps(estimates, indent=1))
+    _plot(result, out / "study.png")
+
+
+def _finite(value) -> float | None:
+    return float(value) if value is not None and math.isfinite(value) else None
+
+
+def _plot(result: StudyResult, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(11, 6.5), constrained_layout=True)
+    table, runs = result.table, result.runs
+    finest = table[table.fidelity == result.finest].iloc[0]
+    for ax, (output, (label, kind, decides)) in zip(axes.flat, OUTPUTS.items()):
+        for _, r in table.iterrows():
+            group = runs[runs.fidelity == r.fidelity]
+            ax.plot(group.wall_time_s, group[output], "o", alpha=0.35, color="0.4")
+            ax.errorbar([r.wall_time_s], [r[output]], yerr=[0 if not math.isfinite(r[f"{output}_spread"])
+                                                           else r[f"{output}_spread"]],
+                        fmt="s", capsize=4, label=r.fidelity)
+            ax.annotate(r.fidelity, (r.wall_time_s, r[output]), textcoords="offset points", xytext=(5, 5),
+                        fontsize=8)
+        ref = finest[output]
+        if decides and math.isfinite(ref):
+            tol = result.tolerances.of(output)
+            band = tol if kind == "absolute" else tol * abs(ref)
+            ax.axhspan(ref - band, ref + band, color="tab:green", alpha=0.12, lw=0)
+        ax.set_xscale("log")
+        ax.set_xlabel("wall time per run [s]")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"{result.facts['material']}: outputs against run time (band: tolerance around "
+                 f"{result.finest}; recommended {result.recommended})")
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def error_estimate_for(fidelity: Fidelity, material_name: str | None = None,
+                       search: Path | None = None) -> str:
+    """What ``shearlab run`` states as its fidelity's error: the committed study that has
+    this rung (the same material's first), or that none exists."""
+    search = search or STUDY_DIR
+    found = []
+    for path in sorted(Path(search).glob("*/error_estimates.json")):
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, ValueError):
+            continue
+        if fidelity.name in data.get("rungs", {}):
+            found.append((data.get("material") != material_name, str(path), data))
+    if not found:
+        return "none measured yet for this fidelity (shearlab study has not been run)"
+    _, path, data = sorted(found, key=lambda f: (f[0], f[1]))[0]
+    rung = data["rungs"][fidelity.name]
+    if fidelity.name == data["finest"]:
+        return (f"the finest rung of {path} (errors are measured against it); replica spread φe "
+                f"{_fmt(rung.get('phi_e_deg_spread'), '°')}, τc {_fmt(rung.get('tau_c_kpa_spread'), ' kPa')}")
+    parts = []
+    for output, (label, kind, _) in OUTPUTS.items():
+        error = rung.get(f"{output}_error")
+        if error is not None:
+            parts.append(f"{label.split(' ')[0]} {error:+.1f}°" if kind == "absolute" else
+                         f"{label.split(' ')[0]} {100 * error:+.0f} %")
+    return f"against {data['finest']} in {path} ({data['material']}, {rung['replicas']} replicas): " + ", ".join(parts)
+
+
+def _fmt(value, unit: str) -> str:
+    return "–" if value is None else f"{value:.2f}{unit}"

@@ -1,0 +1,133 @@
+"""shearlab study: the ladder's table, errors, recommendation, restart, and the error a run states."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from shearlab.cli import app
+from shearlab.errors import InputError
+from shearlab.fidelity import Fidelity
+from shearlab.study import OUTPUTS, Tolerances, error_estimate_for, recommend, summarise
+
+from .conftest import FAST_STAGES, TEST_CARD, TEST_CELL
+
+# shorter than the protocol tests' stages: the ladder's machinery is tested, not the locus
+SHORT_STAGES = {**FAST_STAGES,
+                "fill": {"max_time_s": 0.06, "check_every_s": 0.01},
+                "consolidate": {"max_time_s": 0.05, "tolerance": 0.1, "settle_mm": 0.1},
+                "preshear": {"window_mm": 0.5, "windows": 2, "min_displacement_mm": 1.0, "max_displacement_mm": 2.0},
+                "shear": {"plateau_mm": 0.5, "max_displacement_mm": 1.5}}
+
+
+def _runs(values: dict[str, list[dict]]) -> pd.DataFrame:
+    rows = []
+    for name, replicas in values.items():
+        for seed, v in enumerate(replicas, start=1):
+            row = {"fidelity": name, "seed": seed, "wall_time_s": v["t"], "particle_steps": 1e6 * v["t"],
+                   "particles": 100, "inertial_number": 1e-3, "evaluated": True,
+                   "time_fill_s": 0.1 * v["t"], "time_consolidate_s": 0.2 * v["t"],
+                   "time_preshear_s": 0.3 * v["t"], "time_points_s": 0.4 * v["t"]}
+            row.update({o: v.get(o, 1.0) for o in OUTPUTS})
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def test_errors_spread_and_the_cheapest_rung_inside_the_tolerances():
+    runs = _runs({
+        "coarse": [dict(t=1, phi_e_deg=40.0, phi_lin_deg=35, tau_c_kpa=2.0, sigma_c_kpa=8.0),
+                   dict(t=1, phi_e_deg=42.0, phi_lin_deg=35, tau_c_kpa=2.0, sigma_c_kpa=8.0)],
+        "middle": [dict(t=10, phi_e_deg=44.4, phi_lin_deg=36.6, tau_c_kpa=2.1, sigma_c_kpa=8.6),
+                   dict(t=12, phi_e_deg=44.6, phi_lin_deg=36.4, tau_c_kpa=2.1, sigma_c_kpa=8.6)],
+        "finest": [dict(t=100, phi_e_deg=45.0, phi_lin_deg=37.0, tau_c_kpa=2.0, sigma_c_kpa=8.0),
+                   dict(t=100, phi_e_deg=45.0, phi_lin_deg=37.0, tau_c_kpa=2.0, sigma_c_kpa=8.0)],
+    })
+    table = summarise(runs, ["coarse", "middle", "finest"], Tolerances())
+    coarse, middle, finest = (table.iloc[i] for i in range(3))
+    assert coarse.phi_e_deg == pytest.approx(41.0)
+    assert coarse.phi_e_deg_error == pytest.approx(-4.0)            # degrees for angles
+    assert coarse.phi_e_deg_spread == pytest.approx(np.std([40, 42], ddof=1))
+    assert middle.tau_c_kpa_error == pytest.approx(0.05)             # relative for stresses
+    assert middle.sigma_c_kpa_error == pytest.approx(0.075)
+    assert middle.wall_time_s == pytest.approx(11.0)
+    assert middle.share_points == pytest.approx(0.4)
+    assert not coarse.within_tolerance and middle.within_tolerance and finest.within_tolerance
+    assert recommend(table, Tolerances()) == "middle"
+    # a tighter tolerance on stresses rules the middle rung out
+    strict = summarise(runs, ["coarse", "middle", "finest"], Tolerances(relative=0.05))
+    assert recommend(strict, Tolerances(relative=0.05)) == "finest"
+
+
+def test_bad_tolerances_and_ladders_are_refused():
+    with pytest.raises(InputError, match="tolerance-deg"):
+        Tolerances(angle_deg=0.0)
+    from shearlab.study import run_study
+
+    with pytest.raises(InputError, match="two or more"):
+        run_study(None, None, [Fidelity.load("quick")])
+
+
+def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
+    quick = Fidelity.load("quick")
+    assert "none measured yet" in error_estimate_for(quick, "x", search=tmp_path)
+    (tmp_path / "copper").mkdir()
+    (tmp_path / "copper" / "error_estimates.json").write_text(json.dumps({
+        "material": "copper-ore-8mc", "finest": "fine", "rungs": {
+            "quick": {"replicas": 3, "wall_time_s": 200, "phi_e_deg_error": -0.8, "tau_c_kpa_error": 0.12},
+            "fine": {"replicas": 3, "wall_time_s": 9000, "phi_e_deg_spread": 0.4, "tau_c_kpa_spread": 0.3}}}))
+    text = error_estimate_for(quick, "copper-ore-8mc", search=tmp_path)
+    assert "against fine" in text and "φe -0.8°" in text and "τc +12 %" in text
+    assert "finest rung" in error_estimate_for(Fidelity.load("fine"), "copper-ore-8mc", search=tmp_path)
+
+
+@pytest.mark.slow
+def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_path):
+    card = tmp_path / "test-grains.yaml"
+    card.write_text(yaml.safe_dump(TEST_CARD))
+    protocol = tmp_path / "locus.yaml"
+    protocol.write_text(yaml.safe_dump({"name": "study locus", "mode": "saved-preshear", "sigma_pre_kpa": 10.0,
+                                        "sigma_sh_fractions": [0.3, 0.5, 0.7], "stages": SHORT_STAGES}))
+    cell = {"preset": "quick", "inner_radius_mm": 1e3 * TEST_CELL.inner_radius_m,
+            "outer_radius_mm": 1e3 * TEST_CELL.outer_radius_m, "fill_height_mm": 8.0,
+            "bar_count": TEST_CELL.bar_count, "name": "test"}
+    rungs = []
+    for name, speed in (("fast", 200.0), ("slow", 100.0)):
+        path = tmp_path / f"{name}.yaml"
+        path.write_text(yaml.safe_dump({"name": name, "cell": cell, "shear_velocity_mm_s": speed,
+                                        "servo_speed_mm_s": 100.0, "sample_displacement_mm": 0.2,
+                                        "steady_tolerance": 0.1, "replicas": 2}))
+        rungs.append(str(path))
+    out = tmp_path / "study"
+    args = ["study", str(card), "--fidelities", ",".join(rungs), "--protocol", str(protocol),
+            "--out", str(out), "--jobs", "2"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    runs = pd.read_csv(out / "study_runs.csv")
+    assert list(runs.fidelity) == ["fast", "fast", "slow", "slow"] and list(runs.seed) == [1, 2, 1, 2]
+    table = pd.read_csv(out / "study.csv")
+    assert table.iloc[1].phi_e_deg_error == 0.0 and np.isfinite(table.iloc[0].phi_e_deg_error)
+    assert table.iloc[0].phi_e_deg_spread > 0.0               # different seeds, different fillings
+    estimates = json.loads((out / "error_estimates.json").read_text())
+    assert set(estimates["rungs"]) == {"fast", "slow"} and estimates["recommended"] in ("fast", "slow")
+    assert (out / "study.png").stat().st_size > 10_000 and "Recommended" in (out / "study.md").read_text()
+    stamps = {p: p.stat().st_mtime for p in out.glob("*/seed-*/task.json")}
+    assert len(stamps) == 4
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 0 and {p: p.stat().st_mtime for p in stamps} == stamps
+
+
+def test_bad_study_options_are_one_line(tmp_path):
+    from .conftest import ROOT
+
+    result = CliRunner().invoke(app, ["study", str(ROOT / "materials" / "copper-ore-8mc.yaml"),
+                                      "--fidelities", "quick", "--out", str(tmp_path / "never")])
+    assert result.exit_code == 2 and "two or more" in result.stderr
+    result = CliRunner().invoke(app, ["study", str(ROOT / "materials" / "copper-ore-8mc.yaml"),
+                                      "--tolerance-rel", "-1", "--out", str(tmp_path / "never")])
+    assert result.exit_code == 2 and "tolerance-rel" in result.stderr
+    assert not (tmp_path / "never").exists()

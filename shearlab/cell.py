@@ -119,6 +119,22 @@ class RingShearCell:
         return (np.asarray(lid_force_z_n) / self.area_m2,
                 np.asarray(lid_torque_nm) / (self.area_m2 * self.shear_radius_m))
 
+    MIN_FILL_DIAMETERS = 2.0  # below this the lid's bars meet the base's through a monolayer
+    MIN_WIDTH_DIAMETERS = 2.0
+
+    def check_fits(self, material: Material) -> None:
+        """Refuse (before anything is built) a cell too shallow or too narrow for the particles:
+        a nearly empty cell has no bed for a shear zone; the message names the field."""
+        d = 2.0 * material.size_distribution.mean_radius()
+        if self.fill_height_m < self.MIN_FILL_DIAMETERS * d:
+            raise InputError(f"cell {self.name!r}: fill_height_mm = {1e3 * self.fill_height_m:g}: allowed >= "
+                             f"{1e3 * self.MIN_FILL_DIAMETERS * d:g} ({self.MIN_FILL_DIAMETERS:g} mean particle "
+                             f"diameters of {material.name}; a nearly empty cell has no bed to shear)")
+        width = self.outer_radius_m - self.inner_radius_m
+        if width < self.MIN_WIDTH_DIAMETERS * d:
+            raise InputError(f"cell {self.name!r}: outer_radius_mm - inner_radius_mm = {1e3 * width:g}: allowed >= "
+                             f"{1e3 * self.MIN_WIDTH_DIAMETERS * d:g} ({self.MIN_WIDTH_DIAMETERS:g} mean particle diameters)")
+
     def particle_count(self, material: Material) -> int:
         """Spheres that fill the cell to ``fill_height_m`` at ``solid_fraction``."""
         return material.particle_count(self.inner_radius_m, self.outer_radius_m,
@@ -224,6 +240,7 @@ def build_cell(cell: RingShearCell, material: Material, *, seed: int = 1, dt_saf
     ``max_stress_pa`` and ``max_speed_m_s`` are the largest normal stress and wall speed the
     test will apply: the time step is computed for them.
     """
+    cell.check_fits(material)
     rng = np.random.default_rng(seed)
     n = cell.particle_count(material)
     radii = material.sample_radii(n, rng)

@@ -196,6 +196,7 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
     if not (1 <= jobs <= 64):
         raise InputError(f"--jobs = {jobs}: allowed 1 … 64")
     check_scheduler(scheduler)
+    cell.check_fits(material)
     plan = test.plan()
     t_start = time.perf_counter()
     state = None

@@ -103,3 +103,20 @@ def test_servo_holds_the_normal_stress(finished_run):
             sigma = stage.records.sigma_kpa
             nominal = 10.0 if stage.kind == "preshear" else result.test.shear_stresses_kpa[int(stage.label.split("-")[1]) - 1]
             assert sigma.mean() == pytest.approx(nominal, rel=0.05), stage.label
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"fill_height_m": 0.004}, "fill_height_mm = 4: allowed >= 10"),
+    ({"inner_radius_m": 0.036, "outer_radius_m": 0.045}, "outer_radius_mm - inner_radius_mm = 9"),
+])
+def test_a_nearly_empty_or_narrow_cell_is_refused_before_anything_is_built(test_material, tmp_path, changes, message):
+    """Extreme case: a cell with less than two particle diameters of bed (or of annulus)
+    stops with the field, its value and the smallest allowed, and writes nothing."""
+    from shearlab.run import run_test
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    cell = RingShearCell(**{**TEST_CELL.__dict__, **changes})
+    with pytest.raises(InputError, match=message):
+        run_test(small_test(), test_material, cell=cell, fidelity=TEST_FIDELITY, out=tmp_path / "never")
+    assert not (tmp_path / "never").exists()

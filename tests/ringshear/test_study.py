@@ -93,7 +93,7 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
     protocol.write_text(yaml.safe_dump({"name": "study locus", "mode": "saved-preshear", "sigma_pre_kpa": 10.0,
                                         "sigma_sh_fractions": [0.3, 0.5, 0.7], "stages": SHORT_STAGES}))
     cell = {"preset": "quick", "inner_radius_mm": 1e3 * TEST_CELL.inner_radius_m,
-            "outer_radius_mm": 1e3 * TEST_CELL.outer_radius_m, "fill_height_mm": 8.0,
+            "outer_radius_mm": 1e3 * TEST_CELL.outer_radius_m, "fill_height_mm": 1e3 * TEST_CELL.fill_height_m,
             "bar_count": TEST_CELL.bar_count, "name": "test"}
     rungs = []
     for name, speed in (("fast", 200.0), ("slow", 100.0)):

@@ -25,7 +25,7 @@ Runs, checkpoints and outputs: :mod:`shearlab.run`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Callable
 
@@ -388,17 +388,65 @@ class YieldLocusTest:
 
 @dataclass(frozen=True)
 class FlowFunctionTest:
-    """Several yield loci at different consolidation stresses (a flow function)."""
+    """Several yield loci at different consolidation stresses: the flow function σc(σ1).
+
+    Each locus is an independent run (its own filling, seed and folder ``locus-<σ>kpa``)
+    and they run as tasks (:mod:`shearlab.tasks`) on local processes or a Dask cluster; the
+    points of all loci are then evaluated together (ffc per locus, σc(σ1) fits, ρb(σ1),
+    φe(σ1); :func:`shearlab.analysis.evaluate_test`).
+    """
 
     loci: tuple[YieldLocusTest, ...]
     name: str = "flow function"
+    source: str = "<FlowFunctionTest>"
+
+    def __post_init__(self) -> None:
+        stresses = [locus.sigma_pre_kpa for locus in self.loci]
+        if len(stresses) < 2:
+            raise InputError(f"{self.source}: sigma_pre_kpa = {stresses}: allowed a list of at least two "
+                             f"consolidation stresses for a flow function")
+        if len(set(stresses)) != len(stresses):
+            raise InputError(f"{self.source}: sigma_pre_kpa = {stresses}: a stress appears twice; "
+                             f"allowed distinct values")
+
+    @classmethod
+    def at_stresses(cls, sigma_pre_kpa, template: YieldLocusTest, name: str = "flow function",
+                    source: str = "<FlowFunctionTest>") -> "FlowFunctionTest":
+        """One locus per consolidation stress, each shaped like ``template``."""
+        loci = []
+        for sigma in sigma_pre_kpa:
+            if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not sigma > 0:
+                raise InputError(f"{source}: sigma_pre_kpa = {sigma!r}: allowed numbers > 0 (kPa)")
+            loci.append(replace(template, sigma_pre_kpa=float(sigma), sigma_sh_kpa=None,
+                                name=f"sigma_pre {float(sigma):g} kPa", source=source))
+        return cls(tuple(loci), name=name, source=source)
+
+    @property
+    def sigma_pre_kpa(self) -> float:
+        """The largest consolidation stress (it sets the time step of every locus)."""
+        return max(locus.sigma_pre_kpa for locus in self.loci)
+
+    @property
+    def mode(self) -> str:
+        return self.loci[0].mode
 
     def to_dict(self) -> dict:
         return {"name": self.name, "loci": [locus.to_dict() for locus in self.loci]}
 
+    def run(self, material, cell=None, fidelity: Fidelity | str = "quick", *, out: str | Path | None = None,
+            seed: int = 1, jobs: int = 1, resume: bool = False, progress: Progress | None = None,
+            scheduler=None):
+        """Run every locus (a finished one is never rerun with ``resume``); returns a
+        :class:`shearlab.run.FlowFunctionResult` (``.evaluation``, ``.loci``, ``.report(path)``)."""
+        from shearlab.run import run_flow_function
 
-def load_protocol(path: str | Path, material=None, sigma_pre_kpa: float | None = None) -> YieldLocusTest:
-    """A yield-locus protocol file (``protocols/*.yaml``).
+        return run_flow_function(self, material, cell=cell, fidelity=fidelity, out=out, seed=seed, jobs=jobs,
+                                 resume=resume, progress=progress, scheduler=scheduler)
+
+
+def load_protocol(path: str | Path, material=None, sigma_pre_kpa: float | None = None):
+    """A protocol file (``protocols/*.yaml``): a :class:`YieldLocusTest` (``test: yield_locus``)
+    or a :class:`FlowFunctionTest` (``test: flow_function`` with a list ``sigma_pre_kpa``).
 
     ``sigma_pre_kpa: card`` takes the consolidation stress from the material card's reference
     section (the seed's 38.7 / 54.8 kPa); the ``sigma_pre_kpa`` argument overrides the file.
@@ -413,9 +461,22 @@ def load_protocol(path: str | Path, material=None, sigma_pre_kpa: float | None =
     for key in data:
         if key not in allowed:
             raise InputError(f"{source}: {key}: unknown key; allowed {sorted(allowed)}")
-    if data.get("test", "yield_locus") != "yield_locus":
-        raise InputError(f"{source}: test = {data.get('test')!r}: allowed 'yield_locus'")
+    kind = data.get("test", "yield_locus")
+    if kind not in ("yield_locus", "flow_function"):
+        raise InputError(f"{source}: test = {kind!r}: allowed 'yield_locus' or 'flow_function'")
     pre = data.get("sigma_pre_kpa", "card") if sigma_pre_kpa is None else sigma_pre_kpa
+    if kind == "flow_function":
+        if sigma_pre_kpa is not None:
+            raise InputError(f"--sigma-pre-kpa = {sigma_pre_kpa}: a flow-function protocol ({source}) lists its "
+                             f"own consolidation stresses; allowed only with a yield-locus protocol")
+        if "sigma_sh_kpa" in data:
+            raise InputError(f"{source}: sigma_sh_kpa: a flow function has one locus per sigma_pre; allowed "
+                             f"sigma_sh_fractions")
+        if not isinstance(pre, list):
+            raise InputError(f"{source}: sigma_pre_kpa = {pre!r}: allowed a list of consolidation stresses (kPa)")
+        template = _locus_from(data, max([p for p in pre if isinstance(p, (int, float))] or [1.0]),
+                               path, source)
+        return FlowFunctionTest.at_stresses(pre, template, name=str(data.get("name", path.stem)), source=source)
     if pre == "card":
         ref = getattr(material, "reference", None) if material is not None else None
         pre = getattr(ref, "consolidation_stress_pa", None) if ref is not None else None
@@ -424,6 +485,10 @@ def load_protocol(path: str | Path, material=None, sigma_pre_kpa: float | None =
             raise InputError(f"{source}: sigma_pre_kpa = card: the material card has no "
                              f"reference.consolidation_stress_kpa; allowed a number in kPa "
                              f"(or --sigma-pre-kpa)")
+    return _locus_from(data, pre, path, source)
+
+
+def _locus_from(data: dict, pre, path: Path, source: str) -> YieldLocusTest:
     if isinstance(pre, bool) or not isinstance(pre, (int, float)):
         raise InputError(f"{source}: sigma_pre_kpa = {pre!r}: allowed a number > 0 (kPa) or 'card'")
     stages = data.get("stages") or {}

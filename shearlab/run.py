@@ -139,13 +139,34 @@ def inertial_number(velocity_m_s: float, sigma_pa: float, diameter_m: float, den
 
 def _identity(test, material, cell, fidelity, seed) -> str:
     """What a checkpoint must match to be resumed: the test, card, cell, fidelity and seed
-    (the fidelity's replica count is a study's knob and does not change a run)."""
-    knobs = {k: v for k, v in fidelity.to_dict().items() if k != "replicas"}
+    (not where the fidelity file lies, nor its replica count, a study's knob: neither changes
+    a run)."""
+    knobs = {k: v for k, v in fidelity.to_dict().items() if k not in ("replicas", "source")}
     return json.dumps([test.to_dict(), material.to_dict(), cell.describe(), knobs, seed],
                       sort_keys=True, default=str)
 
 
+def _elapsed(state: dict) -> float:
+    """Wall time of the run over all its invocations (a resumed run adds to the killed one's)."""
+    started, before = state["clock"]
+    return before + time.perf_counter() - started
+
+
+def _same_identity(stored: str | None, current: str) -> bool:
+    """Checkpoints written before the fidelity's file path and replica count left the
+    identity still match."""
+    if stored is None:
+        return False
+    try:
+        old = json.loads(stored)
+        old[3] = {k: v for k, v in old[3].items() if k not in ("replicas", "source")}
+    except (ValueError, TypeError, IndexError, AttributeError):
+        return False
+    return old == json.loads(current)
+
+
 def _save(out: Path | None, state: dict) -> None:
+    state["elapsed_s"] = _elapsed(state)
     if out is None:
         return
     tmp = out / (CHECKPOINT + ".tmp")
@@ -186,9 +207,10 @@ def _run_point(payload: bytes) -> bytes:
 def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | None = None,
              fidelity: Fidelity | str = "quick", out: str | Path | None = None, seed: int = 1,
              jobs: int = 1, resume: bool = False, progress: Progress | None = None,
-             scheduler=None) -> Result:
+             scheduler=None, threads: int | None = None) -> Result:
     """Run ``test`` on ``material``; see the module docstring. ``scheduler`` (a Dask address
-    or ``distributed.Client``) sends the independent shear points to a Dask cluster."""
+    or ``distributed.Client``) sends the independent shear points to a Dask cluster.
+    ``threads`` overrides the fidelity's engine threads (a run beside others uses one)."""
     progress = progress or _no_progress
     fidelity = Fidelity.load(fidelity) if isinstance(fidelity, (str, Path)) else fidelity
     cell = cell or fidelity.cell
@@ -205,7 +227,7 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
         if resume and (out / CHECKPOINT).exists():
             with open(out / CHECKPOINT, "rb") as handle:
                 state = pickle.load(handle)
-            if state.get("identity") != _identity(test, material, cell, fidelity, seed):
+            if not _same_identity(state.get("identity"), _identity(test, material, cell, fidelity, seed)):
                 raise InputError(f"{out / CHECKPOINT}: checkpoint of another test (card, protocol, "
                                  f"cell, fidelity or seed differ): allowed --resume only with the "
                                  f"same card, protocol, fidelity and seed")
@@ -218,11 +240,14 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
         speed = max(fidelity.shear_velocity_mm_s, fidelity.servo_speed_mm_s) / 1e3
         t0 = time.perf_counter()
         model = build_cell(cell, sim_material, seed=seed, dt_safety=fidelity.dt_safety,
-                           max_stress_pa=top_stress, max_speed_m_s=speed, threads=fidelity.threads)
+                           max_stress_pa=top_stress, max_speed_m_s=speed, threads=threads or fidelity.threads)
         state = {"plan": [label for label, _ in plan], "seed": seed, "model": model, "results": [],
                  "identity": _identity(test, material, cell, fidelity, seed),
                  "saved_preshear": None, "build_time_s": time.perf_counter() - t0}
+    state["clock"] = (t_start, state.get("elapsed_s", 0.0))
     model: CellModel = state["model"]
+    if threads:
+        model.scene.threads = threads
     done = {r.label for r in state["results"]}
     pending_points = []
     for label, stage in plan:
@@ -240,8 +265,7 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
         _save(out, state)
     if pending_points:
         _run_points(state, pending_points, fidelity, jobs, out, progress, scheduler)
-    wall = time.perf_counter() - t_start
-    return _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wall, out)
+    return _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, _elapsed(state), out)
 
 
 def _run_points(state, pending, fidelity, jobs, out, progress, scheduler=None) -> None:
@@ -301,7 +325,7 @@ def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wal
         "seed": seed,
         "jobs": jobs,
         "threads": scene.threads,
-        "wall_time_s": wall + state.get("build_time_s", 0.0),
+        "wall_time_s": wall,
         "stages": [s.summary() for s in stages],
         "steps": int(sum(s.steps for s in stages)),
         "particle_steps": int(sum(s.steps for s in stages) * scene.n),
@@ -323,6 +347,122 @@ def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wal
     if out is not None:
         (out / "run.json").write_text(json.dumps(facts, indent=1, default=_json_default))
         result.records.to_csv(out / "records.csv", index=False)
+        points.to_csv(out / "points.csv", index=False)
+        if evaluation is not None:
+            result.report(out)
+    return result
+
+
+@dataclass
+class FlowFunctionResult:
+    """A finished flow-function test: one :class:`Result` per locus and their joint evaluation."""
+
+    test: object
+    material: Material
+    fidelity: Fidelity
+    loci: list[Result]
+    evaluation: object | None
+    facts: dict
+    out: Path | None = None
+
+    @property
+    def shear_points(self) -> pd.DataFrame:
+        return pd.concat([r.shear_points for r in self.loci], ignore_index=True)
+
+    @property
+    def flow_function(self):
+        """σc(σ1) fits (:class:`shearlab.analysis.FlowFunction`)."""
+        return None if self.evaluation is None else self.evaluation.flow_function
+
+    def report_facts(self) -> dict:
+        f = self.facts
+        facts = {"fidelity": f"{self.fidelity.name} ({self.fidelity.source})",
+                 "error estimate": f["error_estimate"], "test": f"{self.test.name}: {len(self.loci)} loci",
+                 "sequence": f["mode"], "seed": f["seed"], "wall time [s]": round(f["wall_time_s"], 1)}
+        for locus in f["loci"]:
+            facts[f"locus at {locus['sigma_pre_kpa']:g} kPa"] = (
+                f"{locus['particles']} particles, {locus['steps']} steps, {locus['wall_time_s']:.0f} s, "
+                f"folder {locus['folder']}")
+        return facts
+
+    def report(self, path: str | Path) -> Path:
+        from shearlab.report import write_report
+
+        path = Path(path)
+        write_report(path, self.evaluation, run_facts=self.report_facts(), material_name=self.material.name,
+                     data_source=f"shearlab DEM ({self.fidelity.name} fidelity), {len(self.loci)} loci")
+        return path / "report.pdf"
+
+
+def _locus_task(payload) -> Result:
+    test, material, cell, fidelity, seed, out, threads = payload
+    out = Path(out) if out is not None else None
+    resume = out is not None and (out / CHECKPOINT).exists()
+    return run_test(test, material, cell=cell, fidelity=fidelity, out=out, seed=seed, resume=resume,
+                    threads=threads)
+
+
+def run_flow_function(test, material: Material, *, cell: RingShearCell | None = None,
+                      fidelity: Fidelity | str = "quick", out: str | Path | None = None, seed: int = 1,
+                      jobs: int = 1, resume: bool = False, progress: Progress | None = None,
+                      scheduler=None) -> "FlowFunctionResult":
+    """Every locus of a :class:`shearlab.protocol.FlowFunctionTest` as an independent task
+    (folder ``locus-<σ>kpa`` each, checkpointed; ``resume`` continues the unfinished ones and
+    reads the finished), then the joint evaluation and report in ``out``."""
+    from shearlab.analysis import evaluate_test
+    from shearlab.study import error_estimate_for
+
+    fidelity = Fidelity.load(fidelity) if isinstance(fidelity, (str, Path)) else fidelity
+    cell = cell or fidelity.cell
+    if not (1 <= jobs <= 64):
+        raise InputError(f"--jobs = {jobs}: allowed 1 … 64")
+    check_scheduler(scheduler)
+    cell.check_fits(material)
+    for locus in test.loci:
+        locus.plan()
+    out = Path(out) if out is not None else None
+    if out is not None:
+        if resume and not out.exists():
+            raise InputError(f"{out}: --resume: no such folder: allowed a folder of an interrupted run")
+        out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    parallel = scheduler is not None or jobs > 1
+    payloads = {}
+    for k, locus in enumerate(test.loci):
+        folder = None if out is None else out / f"locus-{locus.sigma_pre_kpa:g}kpa"
+        if folder is not None and not resume and (folder / CHECKPOINT).exists():
+            raise InputError(f"{folder}: a run is already there: allowed --resume to continue it, or "
+                             f"another --out")
+        payloads[k] = (locus, material, cell, fidelity, seed, None if folder is None else str(folder),
+                       1 if parallel else None)
+    results: dict[int, Result] = {}
+    for k, result in run_tasks(_locus_task, payloads, jobs=jobs, scheduler=scheduler):
+        results[k] = result
+        if progress is not None and result.locus is not None:
+            progress(f"locus {test.loci[k].sigma_pre_kpa:g} kPa", 1.0,
+                     f"φe {result.locus.phi_e_deg:.1f}°, σc {result.locus.sigma_c_kpa:.2f} kPa")
+    loci = [results[k] for k in range(len(test.loci))]
+    points = pd.concat([r.shear_points for r in loci], ignore_index=True)
+    evaluable = [r for r in loci if r.locus is not None]
+    evaluation = None
+    if evaluable:
+        evaluation = evaluate_test(pd.concat([r.shear_points for r in evaluable], ignore_index=True)
+                                   [["locus", "kind", "sigma_kpa", "tau_kpa", "rho_b_kg_m3"]])
+    facts = {
+        "material": material.name, "card": material.card_path, "test": test.to_dict(),
+        "mode": loci[0].facts["mode"], "fidelity": fidelity.to_dict(), "cell": cell.describe(),
+        "seed": seed, "jobs": jobs, "wall_time_s": time.perf_counter() - t0,
+        "loci_wall_time_sum_s": sum(r.facts["wall_time_s"] for r in loci),
+        "loci": [{"sigma_pre_kpa": t.sigma_pre_kpa, "wall_time_s": r.facts["wall_time_s"],
+                  "particles": r.facts["particles"], "steps": r.facts["steps"],
+                  "folder": "" if r.out is None else str(r.out), "evaluated": r.locus is not None}
+                 for t, r in zip(test.loci, loci)],
+        "error_estimate": error_estimate_for(fidelity, material.name),
+        "versions": loci[0].facts["versions"],
+    }
+    result = FlowFunctionResult(test, material, fidelity, loci, evaluation, facts, out)
+    if out is not None:
+        (out / "run.json").write_text(json.dumps(facts, indent=1, default=_json_default))
         points.to_csv(out / "points.csv", index=False)
         if evaluation is not None:
             result.report(out)

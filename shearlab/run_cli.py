@@ -90,14 +90,28 @@ def run_command(
         _fail(f"the run stopped: {error} (finished stages are kept in {out}; continue with --resume "
               f"after the fix)", code=3)
     facts = result.facts
+    if hasattr(result, "loci"):  # a flow function
+        typer.echo(f"done in {facts['wall_time_s']:.0f} s: {len(result.loci)} loci")
+        for locus_result in result.loci:
+            _echo_locus(locus_result.test.sigma_pre_kpa, locus_result.locus, locus_result.facts)
+        ff = result.flow_function
+        if ff is not None and ff.linear is not None:
+            typer.echo(f"flow function: sigma_c = {ff.linear.slope:.3f} sigma_1 + {ff.linear.intercept_kpa:.2f} kPa")
+        typer.echo(f"report: {out / 'report.pdf'}")
+        sys.stdout.flush()
+        return
     typer.echo(f"done in {facts['wall_time_s']:.0f} s: {facts['particles']} particles, {facts['steps']} steps, "
                f"inertial number {facts['inertial_number']:.1e}")
+    _echo_locus(test.sigma_pre_kpa, result.locus, facts)
     if result.locus is not None:
-        locus = result.locus
-        typer.echo(f"yield locus: phi_e = {locus.phi_e_deg:.1f} deg, phi_lin = {locus.phi_lin_deg:.1f} deg, "
-                   f"tau_c = {locus.tau_c_kpa:.2f} kPa, sigma_c = {locus.sigma_c_kpa:.2f} kPa, "
-                   f"sigma_1 = {locus.sigma_1_kpa:.2f} kPa, ffc = {locus.ffc if locus.ffc is None else round(locus.ffc, 2)}")
         typer.echo(f"report: {out / 'report.pdf'}")
-    else:
-        typer.echo(f"no yield locus: {facts.get('note', '')}")
     sys.stdout.flush()
+
+
+def _echo_locus(sigma_pre_kpa: float, locus, facts: dict) -> None:
+    if locus is None:
+        typer.echo(f"sigma_pre {sigma_pre_kpa:g} kPa: no yield locus: {facts.get('note', '')}")
+        return
+    typer.echo(f"sigma_pre {sigma_pre_kpa:g} kPa: phi_e = {locus.phi_e_deg:.1f} deg, phi_lin = {locus.phi_lin_deg:.1f} deg, "
+               f"tau_c = {locus.tau_c_kpa:.2f} kPa, sigma_c = {locus.sigma_c_kpa:.2f} kPa, "
+               f"sigma_1 = {locus.sigma_1_kpa:.2f} kPa, ffc = {locus.ffc if locus.ffc is None else round(locus.ffc, 2)}")

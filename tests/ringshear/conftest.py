@@ -47,6 +47,13 @@ FAST_STAGES = {
     "shear": {"plateau_mm": 1.0, "max_displacement_mm": 3.0},
 }
 
+# shorter still: for tests of the machinery around whole runs (study ladders, flow functions)
+SHORT_STAGES = {**FAST_STAGES,
+                "fill": {"max_time_s": 0.08, "check_every_s": 0.01},
+                "consolidate": {"max_time_s": 0.1, "tolerance": 0.1, "settle_mm": 0.1},
+                "preshear": {"window_mm": 0.5, "windows": 2, "min_displacement_mm": 1.0, "max_displacement_mm": 2.0},
+                "shear": {"plateau_mm": 0.5, "max_displacement_mm": 1.5}}
+
 
 @pytest.fixture(scope="session")
 def test_material(tmp_path_factory) -> Material:

@@ -223,3 +223,17 @@ def _fails_on_b(value):
     if value == 2:
         raise SimulationError("no")
     return 2 * value
+
+
+def test_checkpoints_from_before_the_identity_lost_the_fidelity_path_still_resume(test_material):
+    """Identities written with the fidelity's file path and replica count (earlier versions)
+    match today's identity of the same run; a different seed does not."""
+    from shearlab.run import _identity, _same_identity
+
+    test = small_test()
+    now = _identity(test, test_material, TEST_CELL, TEST_FIDELITY, 3)
+    old = json.loads(now)
+    old[3] = {**old[3], "source": "/elsewhere/fidelity-test.yaml", "replicas": 2}
+    assert _same_identity(json.dumps(old), now)
+    assert not _same_identity(_identity(test, test_material, TEST_CELL, TEST_FIDELITY, 4), now)
+    assert not _same_identity(None, now) and not _same_identity("not json", now)

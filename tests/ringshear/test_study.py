@@ -15,14 +15,7 @@ from shearlab.errors import InputError
 from shearlab.fidelity import Fidelity
 from shearlab.study import OUTPUTS, Tolerances, error_estimate_for, recommend, summarise
 
-from .conftest import FAST_STAGES, TEST_CARD, TEST_CELL
-
-# shorter than the protocol tests' stages: the ladder's machinery is tested, not the locus
-SHORT_STAGES = {**FAST_STAGES,
-                "fill": {"max_time_s": 0.06, "check_every_s": 0.01},
-                "consolidate": {"max_time_s": 0.05, "tolerance": 0.1, "settle_mm": 0.1},
-                "preshear": {"window_mm": 0.5, "windows": 2, "min_displacement_mm": 1.0, "max_displacement_mm": 2.0},
-                "shear": {"plateau_mm": 0.5, "max_displacement_mm": 1.5}}
+from .conftest import SHORT_STAGES, TEST_CARD, TEST_CELL
 
 
 def _runs(values: dict[str, list[dict]]) -> pd.DataFrame:
@@ -112,6 +105,9 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
     table = pd.read_csv(out / "study.csv")
     assert table.iloc[1].phi_e_deg_error == 0.0 and np.isfinite(table.iloc[0].phi_e_deg_error)
     assert table.iloc[0].phi_e_deg_spread > 0.0               # different seeds, different fillings
+    for folder in out.glob("*/seed-*"):                       # every run was really consolidated
+        points = pd.read_csv(folder / "points.csv")
+        assert points[points.kind == "preshear"].sigma_kpa.iloc[0] == pytest.approx(10.0, rel=0.2)
     estimates = json.loads((out / "error_estimates.json").read_text())
     assert set(estimates["rungs"]) == {"fast", "slow"} and estimates["recommended"] in ("fast", "slow")
     assert (out / "study.png").stat().st_size > 10_000 and "Recommended" in (out / "study.md").read_text()

@@ -78,8 +78,9 @@ def run_command(
         check_scheduler(scheduler)
     except InputError as error:
         _fail(str(error))
+    stresses = ", ".join(f"{locus.sigma_pre_kpa:g}" for locus in getattr(test, "loci", [test]))
     typer.echo(f"shearlab run: {material.name} | {test.name} ({test.mode}) at σ_pre = "
-               f"{test.sigma_pre_kpa} kPa | {fid.name} fidelity | out {out}")
+               f"{stresses} kPa | {fid.name} fidelity | out {out}")
     try:
         with _StageProgress() as progress:
             result = test.run(material, fid.cell, fid, out=out, seed=seed, jobs=jobs, resume=resume,

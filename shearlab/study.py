@@ -167,8 +167,9 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
             row[f"share_{k}"] = group[f"time_{k}_s"].mean() / total
         inside = True
         for output, (_, kind, decides) in OUTPUTS.items():
-            values = group[output].dropna()
-            reference = finest[output].dropna().mean()
+            # ffc is infinite where σc <= 0: such replicas have no finite value to average
+            values = group[output].replace([np.inf, -np.inf], np.nan).dropna()
+            reference = finest[output].replace([np.inf, -np.inf], np.nan).dropna().mean()
             mean = values.mean() if len(values) else float("nan")
             row[output] = mean
             row[f"{output}_spread"] = values.std(ddof=1) if len(values) >= 2 else float("nan")

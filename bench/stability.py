@@ -147,7 +147,15 @@ def run_case(name: str) -> dict:
 
 
 def _finite(row: dict) -> bool:
-    return all(math.isfinite(v) for v in row.values() if isinstance(v, float))
+    """No NaN or infinity, except ffc = σ1/σc = ∞ of a locus without cohesion (σc = 0; the
+    evaluation flags it no_cohesion): that is the definition, not a blow-up."""
+    for key, v in row.items():
+        if not isinstance(v, float) or math.isfinite(v):
+            continue
+        if key == "ffc" and v == math.inf and row.get("sigma_c_kpa") == 0.0:
+            continue
+        return False
+    return True
 
 
 def _markdown(table: pd.DataFrame) -> str:
@@ -165,6 +173,7 @@ def main() -> None:
     parser.add_argument("--cases", default=",".join(CASES), help="comma-separated case names")
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--out", type=Path, default=ROOT / "reports" / "stability")
+    parser.add_argument("--force", action="store_true", help="rerun cases that have a result")
     args = parser.parse_args()
     names = [c for c in args.cases.split(",") if c]
     unknown = [c for c in names if c not in CASES]
@@ -172,11 +181,19 @@ def main() -> None:
         parser.error(f"--cases: unknown {unknown}; allowed {list(CASES)}")
     t0 = time.perf_counter()
     rows = {}
-    for name, row in run_tasks(run_case, {n: n for n in names}, jobs=args.jobs):
+    cases_dir = args.out / "cases"  # one file per finished case: a rerun skips it (--force redoes)
+    cases_dir.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        done = cases_dir / f"{name}.json"
+        if done.exists() and not args.force:
+            rows[name] = json.loads(done.read_text())
+    todo = {n: n for n in names if n not in rows}
+    for name, row in run_tasks(run_case, todo, jobs=args.jobs):
         rows[name] = row
+        (cases_dir / f"{name}.json").write_text(json.dumps(row, indent=1, default=float))
         print(f"{name:14s} {row['outcome']:8s} {row['wall_time_s']:7.1f} s  {row.get('message', '')[:120]}", flush=True)
+    names = [n for n in names if n in rows]
     table = pd.DataFrame([rows[n] for n in names])
-    args.out.mkdir(parents=True, exist_ok=True)
     table.to_csv(args.out / "stability.csv", index=False)
     cols = ["case", "checks", "outcome", "phi_e_deg", "phi_lin_deg", "tau_c_kpa", "ffc", "max_overlap_ratio",
             "dt_s", "wall_time_s", "message"]
@@ -188,8 +205,10 @@ def main() -> None:
     non_finite = sum(1 for r in rows.values() if r["outcome"] == "locus" and not _finite(r))
     done = sum(1 for r in rows.values() if r["outcome"] == "locus")
     stopped = sum(1 for r in rows.values() if r["outcome"] == "stopped")
-    print(f"stability: {len(rows)} cases in {time.perf_counter() - t0:.0f} s: {done} loci, {stopped} stopped "
-          f"with a message, {non_finite} with non-finite numbers")
+    case_time = sum(r["wall_time_s"] for r in rows.values())
+    print(f"stability: {len(rows)} cases, {case_time:.0f} s of runs (1 thread each; {time.perf_counter() - t0:.0f} s "
+          f"in this call, finished cases are read back): {done} loci, {stopped} stopped "
+          f"with a message, {non_finite} with NaN or infinite numbers (ffc = ∞ at σc = 0 excepted)")
 
 
 if __name__ == "__main__":

@@ -137,12 +137,15 @@ def inertial_number(velocity_m_s: float, sigma_pa: float, diameter_m: float, den
     return rate * diameter_m / math.sqrt(sigma_pa / density)
 
 
+def _run_knobs(fidelity_dict: dict) -> dict:
+    """The fidelity knobs that change a run: not where the fidelity file lies, nor its
+    replica count (a study's knob)."""
+    return {k: v for k, v in fidelity_dict.items() if k not in ("replicas", "source")}
+
+
 def _identity(test, material, cell, fidelity, seed) -> str:
-    """What a checkpoint must match to be resumed: the test, card, cell, fidelity and seed
-    (not where the fidelity file lies, nor its replica count, a study's knob: neither changes
-    a run)."""
-    knobs = {k: v for k, v in fidelity.to_dict().items() if k not in ("replicas", "source")}
-    return json.dumps([test.to_dict(), material.to_dict(), cell.describe(), knobs, seed],
+    """What a checkpoint must match to be resumed: the test, card, cell, fidelity and seed."""
+    return json.dumps([test.to_dict(), material.to_dict(), cell.describe(), _run_knobs(fidelity.to_dict()), seed],
                       sort_keys=True, default=str)
 
 
@@ -159,7 +162,7 @@ def _same_identity(stored: str | None, current: str) -> bool:
         return False
     try:
         old = json.loads(stored)
-        old[3] = {k: v for k, v in old[3].items() if k not in ("replicas", "source")}
+        old[3] = _run_knobs(old[3])
     except (ValueError, TypeError, IndexError, AttributeError):
         return False
     return old == json.loads(current)
@@ -195,10 +198,11 @@ def _timed_stage(model: CellModel, label: str, stage, fidelity: Fidelity,
     return result
 
 
-def _run_point(payload: bytes) -> bytes:
-    """Task: unload and shear one point from a pickled presheared model (single-threaded when
-    it runs beside other points)."""
-    model, stages, fidelity, threads = pickle.loads(payload)
+def _run_point(payload) -> bytes:
+    """Task: unload and shear one point from the pickled presheared model (single-threaded
+    when it runs beside other points)."""
+    saved_preshear, stages, fidelity, threads = payload
+    model = pickle.loads(saved_preshear)
     model.scene.threads = threads
     results = [_timed_stage(model, label, stage, fidelity) for label, stage in stages]
     return pickle.dumps((results, model))
@@ -238,12 +242,11 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
     if state is None:
         top_stress = 1.5 * test.sigma_pre_kpa * 1e3
         speed = max(fidelity.shear_velocity_mm_s, fidelity.servo_speed_mm_s) / 1e3
-        t0 = time.perf_counter()
         model = build_cell(cell, sim_material, seed=seed, dt_safety=fidelity.dt_safety,
                            max_stress_pa=top_stress, max_speed_m_s=speed, threads=threads or fidelity.threads)
         state = {"plan": [label for label, _ in plan], "seed": seed, "model": model, "results": [],
                  "identity": _identity(test, material, cell, fidelity, seed),
-                 "saved_preshear": None, "build_time_s": time.perf_counter() - t0}
+                 "saved_preshear": None}
     state["clock"] = (t_start, state.get("elapsed_s", 0.0))
     model: CellModel = state["model"]
     if threads:
@@ -279,8 +282,7 @@ def _run_points(state, pending, fidelity, jobs, out, progress, scheduler=None) -
     todo = {key: g for key, g in sorted(groups.items()) if not all(lbl in done_labels for lbl, _ in g)}
     parallel = scheduler is not None or (jobs > 1 and len(todo) > 1)
     threads = 1 if parallel else state["model"].scene.threads
-    payloads = {key: pickle.dumps((pickle.loads(state["saved_preshear"]), group, fidelity, threads))
-                for key, group in todo.items()}
+    payloads = {key: (state["saved_preshear"], group, fidelity, threads) for key, group in todo.items()}
     for _key, blob in run_tasks(_run_point, payloads, jobs=jobs, scheduler=scheduler):
         results, model = pickle.loads(blob)
         for r in results:
@@ -405,7 +407,7 @@ def _locus_task(payload) -> Result:
 def run_flow_function(test, material: Material, *, cell: RingShearCell | None = None,
                       fidelity: Fidelity | str = "quick", out: str | Path | None = None, seed: int = 1,
                       jobs: int = 1, resume: bool = False, progress: Progress | None = None,
-                      scheduler=None) -> "FlowFunctionResult":
+                      scheduler=None) -> FlowFunctionResult:
     """Every locus of a :class:`shearlab.protocol.FlowFunctionTest` as an independent task
     (folder ``locus-<σ>kpa`` each, checkpointed; ``resume`` continues the unfinished ones and
     reads the finished), then the joint evaluation and report in ``out``."""
@@ -443,11 +445,10 @@ def run_flow_function(test, material: Material, *, cell: RingShearCell | None = 
                      f"φe {result.locus.phi_e_deg:.1f}°, σc {result.locus.sigma_c_kpa:.2f} kPa")
     loci = [results[k] for k in range(len(test.loci))]
     points = pd.concat([r.shear_points for r in loci], ignore_index=True)
-    evaluable = [r for r in loci if r.locus is not None]
+    evaluable = points.locus.isin([r.test.name for r in loci if r.locus is not None])
     evaluation = None
-    if evaluable:
-        evaluation = evaluate_test(pd.concat([r.shear_points for r in evaluable], ignore_index=True)
-                                   [["locus", "kind", "sigma_kpa", "tau_kpa", "rho_b_kg_m3"]])
+    if evaluable.any():
+        evaluation = evaluate_test(points[evaluable][["locus", "kind", "sigma_kpa", "tau_kpa", "rho_b_kg_m3"]])
     facts = {
         "material": material.name, "card": material.card_path, "test": test.to_dict(),
         "mode": loci[0].facts["mode"], "fidelity": fidelity.to_dict(), "cell": cell.describe(),

@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -87,12 +87,12 @@ class StudyResult:
 def _task(payload) -> dict:
     """One (rung, replica): a full run in its own folder; returns its summary row."""
     test, material, fidelity, seed, out = payload
-    from shearlab.run import CHECKPOINT, run_test
+    from shearlab.run import _locus_task
 
     out = Path(out)
     t0 = time.perf_counter()
-    result = run_test(test, material, fidelity=fidelity, out=out, seed=seed, jobs=1,
-                      resume=(out / CHECKPOINT).exists())
+    # single-threaded engines: wall times compare across rungs whatever runs beside
+    result = _locus_task((test, material, None, fidelity, seed, str(out), 1))
     row = {"fidelity": fidelity.name, "seed": seed, "wall_time_s": result.facts["wall_time_s"],
            "task_time_s": time.perf_counter() - t0, "particles": result.facts["particles"],
            "particle_steps": result.facts["particle_steps"], "steps": result.facts["steps"],
@@ -129,14 +129,13 @@ def run_study(material: Material, test: YieldLocusTest, fidelities: list[Fidelit
     out.mkdir(parents=True, exist_ok=True)
     rows, payloads = [], {}
     for fidelity in fidelities:
-        single = replace(fidelity, threads=1)  # comparable wall times, whatever runs beside
         for k in range(replicas or fidelity.replicas):
             folder = out / fidelity.name / f"seed-{k + 1}"
             done = folder / "task.json"
             if done.exists():
                 rows.append(json.loads(done.read_text()))
             else:
-                payloads[(fidelity.name, k + 1)] = (test, material, single, k + 1, str(folder))
+                payloads[(fidelity.name, k + 1)] = (test, material, fidelity, k + 1, str(folder))
     for key, row in run_tasks(_task, payloads, jobs=jobs, scheduler=scheduler):
         rows.append(row)
         if progress is not None:
@@ -288,7 +287,7 @@ def error_estimate_for(fidelity: Fidelity, material_name: str | None = None,
             found.append((data.get("material") != material_name, str(path), data))
     if not found:
         return "none measured yet for this fidelity (shearlab study has not been run)"
-    _, path, data = sorted(found, key=lambda f: (f[0], f[1]))[0]
+    _, path, data = min(found, key=lambda f: (f[0], f[1]))
     rung = data["rungs"][fidelity.name]
     if fidelity.name == data["finest"]:
         return (f"the finest rung of {path} (errors are measured against it); replica spread φe "

@@ -19,7 +19,8 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import multiprocessing
-from typing import Any, Callable, Hashable, Iterable, Iterator
+from collections.abc import Callable, Hashable, Iterable, Iterator
+from typing import Any
 
 from shearlab.errors import InputError, SimulationError
 
@@ -55,26 +56,32 @@ def _client(scheduler):
                          f"allowed the address of a running dask scheduler") from None
 
 
+def _collect(futures: dict, completed, failures: dict) -> Iterator[tuple[Hashable, Any]]:
+    """Results of ``completed`` futures (concurrent.futures or dask: both have ``result()``);
+    a failed one is noted in ``failures`` and the others still come."""
+    for future in completed:
+        key = futures[future]
+        try:
+            result = future.result()
+        except Exception as error:  # noqa: BLE001 - reported with its key by the caller
+            failures[key] = error
+            continue
+        yield key, result
+
+
 def run_tasks(function: Callable[[Any], Any], payloads: dict[Hashable, Any] | Iterable[tuple[Hashable, Any]],
               *, jobs: int = 1, scheduler=None) -> Iterator[tuple[Hashable, Any]]:
     """Run ``function`` on each payload; yield ``(key, result)`` as they finish (see module doc)."""
     items = list(payloads.items() if isinstance(payloads, dict) else payloads)
     failures: dict = {}
     if scheduler is not None:
+        from distributed import as_completed
+
         client, owned = _client(scheduler)
         try:
-            from distributed import as_completed
-
             futures = {client.submit(function, payload, key=f"shearlab-{key}-{id(payload)}", pure=False): key
                        for key, payload in items}
-            for future in as_completed(list(futures)):
-                key = futures[future]
-                try:
-                    result = future.result()
-                except Exception as error:  # noqa: BLE001 - reported with its key below
-                    failures[key] = error
-                    continue
-                yield key, result
+            yield from _collect(futures, as_completed(list(futures)), failures)
         finally:
             if owned:
                 client.close()
@@ -90,13 +97,6 @@ def run_tasks(function: Callable[[Any], Any], payloads: dict[Hashable, Any] | It
         context = multiprocessing.get_context("spawn")
         with cf.ProcessPoolExecutor(max_workers=min(jobs, len(items)), mp_context=context) as pool:
             futures = {pool.submit(function, payload): key for key, payload in items}
-            for future in cf.as_completed(futures):
-                key = futures[future]
-                try:
-                    result = future.result()
-                except Exception as error:  # noqa: BLE001
-                    failures[key] = error
-                    continue
-                yield key, result
+            yield from _collect(futures, cf.as_completed(futures), failures)
     if failures:
         raise TaskFailure(failures)

@@ -177,7 +177,7 @@ def test_a_failed_point_costs_no_finished_point(test_material, finished_run, tmp
     failed = []
 
     def flaky(payload):
-        model, stages, fidelity, threads = pickle.loads(payload)
+        _, stages, _, _ = payload
         calls.append(stages[0][0])
         if stages[0][0] == "unload-2" and not failed:
             failed.append(True)

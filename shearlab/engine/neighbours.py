@@ -220,11 +220,15 @@ def build_pairs(pos, radius, kin_group, skin, periodic_length, lo, inv_h, n_cell
 
 @kernel
 def transfer_history(old_start, old_partner, old_hist, old_in_contact, new_of_old,
-                     start, partner, hist, in_contact):
+                     start, partner, hist, in_contact, n_vector):
     """Carry the history of pairs in contact from the old list to the new one.
 
     ``new_of_old[i_old]`` is a particle's new index. Pairs of the new list that were not in
-    contact start with zero history. Returns the number of contacts carried over.
+    contact start with zero history. A pair is stored from its smaller index, so a re-sort
+    can swap its two particles: the first ``n_vector`` history columns (the tangential and
+    rolling springs, vectors of i relative to j) then change sign; the rest (MEPA's scalar
+    history) are copied. ``old_*`` must be the old list's own arrays (not overwritten by the
+    new build). Returns the number of contacts carried over.
     """
     n = start.shape[0] - 1
     # old contacts, keyed by the smaller new index: compressed rows of (other, old slot)
@@ -239,6 +243,7 @@ def transfer_history(old_start, old_partner, old_hist, old_in_contact, new_of_ol
         counts[i + 1] += counts[i]
     key_other = np.empty(counts[n], dtype=np.int64)
     key_slot = np.empty(counts[n], dtype=np.int64)
+    key_sign = np.empty(counts[n], dtype=np.float64)
     fill = counts[:-1].copy()
     for i_old in range(n):
         for k in range(old_start[i_old], old_start[i_old + 1]):
@@ -248,6 +253,7 @@ def transfer_history(old_start, old_partner, old_hist, old_in_contact, new_of_ol
                 lo_ = min(a, b)
                 key_other[fill[lo_]] = max(a, b)
                 key_slot[fill[lo_]] = k
+                key_sign[fill[lo_]] = 1.0 if a < b else -1.0
                 fill[lo_] += 1
     carried = 0
     width = hist.shape[1]
@@ -260,8 +266,9 @@ def transfer_history(old_start, old_partner, old_hist, old_in_contact, new_of_ol
             for e in range(counts[i], counts[i + 1]):
                 if key_other[e] == j:
                     old_k = key_slot[e]
+                    sign = key_sign[e]
                     for h in range(width):
-                        hist[k, h] = old_hist[old_k, h]
+                        hist[k, h] = sign * old_hist[old_k, h] if h < n_vector else old_hist[old_k, h]
                     in_contact[k] = 1
                     carried += 1
                     break

@@ -447,21 +447,26 @@ class Scene:
             self.wall_hist = np.ascontiguousarray(wh)
             self.wall_in_contact = np.ascontiguousarray(
                 self.wall_in_contact.reshape(n, nw)[order].reshape(-1))
-        old = (self.start, self.partner, self.hist, self.in_contact)
-        # old partner indices are in the old order: map them through new_of_old inside
+        # the new list is built into fresh arrays: the old ones, in the old order (mapped
+        # through new_of_old inside), are what the history is carried from
+        partner = np.empty_like(self.partner)
+        shift = np.empty_like(self.shift)
         while True:
             start = np.zeros(n + 1, dtype=np.int64)
             count = nb.build_pairs(self.pos, self.radius, self.kin_group, self.skin, lengths, lo,
-                                   inv_h, n_cells, cell_start, start, self.partner, self.shift)
+                                   inv_h, n_cells, cell_start, start, partner, shift)
             if count >= 0:
                 break
             capacity = int(-count * 1.5) + 16
-            self.partner = np.zeros(capacity, dtype=np.int64)
-            self.shift = np.zeros((capacity, 3), dtype=np.int8)
-        hist = np.zeros((self.partner.shape[0], self.history_width))
-        in_contact = np.zeros(self.partner.shape[0], dtype=np.uint8)
-        nb.transfer_history(old[0], old[1], old[2], old[3], new_of_old, start, self.partner,
-                            hist, in_contact)
+            partner = np.zeros(capacity, dtype=np.int64)
+            shift = np.zeros((capacity, 3), dtype=np.int8)
+        hist = np.zeros((partner.shape[0], self.history_width))
+        in_contact = np.zeros(partner.shape[0], dtype=np.uint8)
+        n_vector = 3 * (self._tangential is not None) + 3 * (self._rolling is not None)
+        nb.transfer_history(self.start, self.partner, self.hist, self.in_contact, new_of_old, start,
+                            partner, hist, in_contact, n_vector)
+        self.partner = partner
+        self.shift = shift
         self.start = start
         self.hist = hist
         self.in_contact = in_contact

@@ -92,3 +92,51 @@ def test_pair_history_survives_rebuild_exactly():
                 scene._rebuild()
         runs.append(scene.positions)
     np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-12)
+
+
+def _oriented_histories(scene) -> dict:
+    """Contact histories keyed by the particles' original indices ``(a, b)``, a < b, with the
+    spring vectors as seen from a (they change sign when the pair is stored as (b, a))."""
+    n_vector = 3 * scene.physics["tangential"] + 3 * scene.physics["rolling"]
+    out = {}
+    for i in range(scene.n):
+        for k in range(scene.start[i], scene.start[i + 1]):
+            if not scene.in_contact[k]:
+                continue
+            a, b = int(scene._ids[i]), int(scene._ids[scene.partner[k]])
+            row = scene.hist[k].copy()
+            if a > b:
+                a, b = b, a
+                row[:n_vector] *= -1.0
+            out[(a, b)] = row
+    return out
+
+
+def test_rebuild_carries_every_contact_history_to_its_new_slot():
+    """A rebuild that re-sorts the particles keeps each contact's history, its springs turned
+    to the pair's new orientation. (The list was once built into the array the history was
+    read from: every re-sort scrambled the MEPA history and the springs.)"""
+    law = ContactLaw("mepa", k1=2e6, k2=1e7, k_adh=1e6, n=1.5, restitution=0.5, mu_s=0.4, mu_r=0.1,
+                     rolling_damping=0.3)
+    r = 1e-3
+    side = 6
+    grid = np.array([(x, y, z) for x in range(side) for y in range(side) for z in range(side)], dtype=float)
+    pos = (grid + 0.5) * 1.96 * r  # overlapping: every particle starts in contact
+    box = side * 1.96 * r
+    rng = np.random.default_rng(4)
+    scene = Scene(np.full(len(pos), r), pos, vel=rng.normal(0, 0.05, pos.shape), density=2500.0, law=law,
+                  periodic=(box, box, box), gravity=(0, 0, 0), skin=2e-4, max_stress=1e5, impact_speed=0.2)
+    for shift in (0.5, 0.25, 0.3):
+        scene.advance(300)
+        before = _oriented_histories(scene)
+        ids_before = scene._ids.copy()
+        # a translation of the periodic box changes no distance, only every particle's cell,
+        # so the rebuild re-sorts everything and must carry every history over
+        scene.pos[scene.kin_group < 0] += shift * box
+        scene._rebuild()
+        assert np.mean(scene._ids != ids_before) > 0.5
+        after = _oriented_histories(scene)
+        assert before.keys() == after.keys() and len(before) > 300
+        assert sum(np.any(row[:6] != 0) for row in before.values()) > 300  # springs loaded
+        for key, row in before.items():
+            np.testing.assert_array_equal(after[key], row)

@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from shearlab.engine import Scene, Servo, cylinder, plane
+from shearlab.engine.scene import LEDGER_COLUMNS
 from shearlab.engine.insertion import insert_spheres
 from shearlab.errors import InputError
 from shearlab.material import Material
@@ -205,6 +206,10 @@ class CellModel:
         free = self.scene.kin_group < 0
         return float(self.scene.pos[free, 2].mean()) if free.any() else 0.0
 
+    def lid_height_m(self) -> float:
+        """Height of the lid's face above the base (what ``lid_height_mm`` records)."""
+        return float(self.scene.wall_origin[self.scene.wall_index("lid"), 2])
+
     def lower_lid_onto_bed(self, gap_m: float = 1e-3) -> None:
         """Move the lid (with its bars) down to ``gap`` above the highest free particle."""
         free = self.scene.kin_group < 0
@@ -229,16 +234,18 @@ class CellModel:
             "kinetic_energy_j": samples["kinetic_energy_j"].to_numpy(),
             "max_overlap_ratio": samples["max_overlap_ratio"].to_numpy(),
             "contacts": samples["contacts"].to_numpy(),
+            **{col: samples[col].to_numpy() for col in LEDGER_COLUMNS if col in samples},
         })
 
 
 def build_cell(cell: RingShearCell, material: Material, *, seed: int = 1, dt_safety: float = 0.5,
                max_stress_pa: float = 1e5, max_speed_m_s: float = 0.5, threads: int | None = None,
-               insertion_fraction: float = 0.33) -> CellModel:
+               insertion_fraction: float = 0.33, ledger: bool = False) -> CellModel:
     """Insert the particles and bars, build the scene (lid lifted, not yet settled).
 
     ``max_stress_pa`` and ``max_speed_m_s`` are the largest normal stress and wall speed the
-    test will apply: the time step is computed for them.
+    test will apply: the time step is computed for them. ``ledger`` compiles the engine's
+    energy ledger into the scene (verification runs; the records gain its columns).
     """
     cell.check_fits(material)
     rng = np.random.default_rng(seed)
@@ -276,7 +283,8 @@ def build_cell(cell: RingShearCell, material: Material, *, seed: int = 1, dt_saf
     ]
     scene = Scene(all_r, all_pos, density=material.density, law=material.contact_law(), walls=walls,
                   kinematic=kinematic, dt_safety=dt_safety, max_stress=max_stress_pa,
-                  impact_speed=max(max_speed_m_s, math.sqrt(2 * 9.81 * z1)), threads=threads)
+                  impact_speed=max(max_speed_m_s, math.sqrt(2 * 9.81 * z1)), threads=threads,
+                  ledger=ledger)
     scene.set_law(material.filling_contact_law())
     free_mass = float(np.sum(4.0 / 3.0 * math.pi * radii**3) * material.density)
     return CellModel(cell, material, scene, n, free_mass, bar_height, seed)

@@ -341,6 +341,142 @@ def contact_response(p, delta, nx, ny, nz, r_eff, m_eff, inv_rolling_inertia, le
 
 
 @kernel
+def mepa_stored_energy(k2, n, delta, x_p):
+    """Elastic energy of a MEPA contact at ``delta`` on the k2 line ``f = k2 (δ^n - x_p)``:
+    the work it returns when unloaded along that line to zero force at ``δp = x_p^(1/n)``,
+    ``k2 [(δ^(n+1) - δp^(n+1))/(n+1) - x_p (δ - δp)]`` (>= 0 on both sides of δp)."""
+    d_p = x_p ** (1.0 / n) if x_p > 0.0 else 0.0
+    return k2 * ((delta ** (n + 1.0) - d_p ** (n + 1.0)) / (n + 1.0) - x_p * (delta - d_p))
+
+
+@kernel
+def contact_energy(p, delta, nx, ny, nz, r_eff, m_eff, inv_rolling_inertia, lever_i, lever_j,
+                   dvx, dvy, dvz, wix, wiy, wiz, wjx, wjy, wjz, dt, h_old, h_new,
+                   hertz, mepa, adhesive, tangential, rolling):
+    """The energy ledger of one contact in one step (compiled only into ledger scenes).
+
+    Recomputed from the step's inputs and the contact's history before (``h_old``) and
+    after (``h_new``) :func:`contact_response`, independently of the force code, so that the
+    ledger's closure tests the laws. Returns ``(elastic, damping, friction, plastic,
+    stiffening)``:
+
+    * ``elastic``: the energy stored now: normal (linear ``k δ²/2``, Hertz ``2/5 f δ``,
+      MEPA :func:`mepa_stored_energy` on its k2 line), tangential spring ``k_t |ξ|²/2`` and
+      rolling spring ``|M|²/(2 k_r)``;
+    * ``damping``: dashpot work this step, ``γ_n v_n² dt`` plus the tangential and rolling
+      dashpots while they act (below their caps);
+    * ``friction``: work at the Coulomb and rolling caps this step, the capped force times
+      the slip ``|F_cap| (|F_trial| - |F_cap|)/k`` (and the same for the rolling torque);
+    * ``plastic``: for MEPA, when the history moved (virgin loading or the adhesive
+      branch), the trapezoid work of the elastic-plastic force over the step minus the
+      change of stored energy;
+    * ``stiffening``: the energy the tangential and rolling springs gain without work when
+      their stiffness changes with the overlap (Mindlin ``k_t ∝ sqrt(δ)``, MEPA
+      ``k_t ∝ δmax^(n-1)``): ``(k_new - k_old) |ξ|²/2`` and ``|M|² (1/k_r,new - 1/k_r,old)/2``,
+      a property of incremental springs (zero for linear springs), booked on its own line.
+
+    The dashpot and cap terms use the half-step velocities the force used, so the ledger
+    closes to first order in the step (``tests/engine/test_ledger.py`` measures it).
+    """
+    cix = wiy * nz - wiz * ny
+    ciy = wiz * nx - wix * nz
+    ciz = wix * ny - wiy * nx
+    cjx = wjy * nz - wjz * ny
+    cjy = wjz * nx - wjx * nz
+    cjz = wjx * ny - wjy * nx
+    vcx = dvx - lever_i * cix - lever_j * cjx
+    vcy = dvy - lever_i * ciy - lever_j * cjy
+    vcz = dvz - lever_i * ciz - lever_j * cjz
+    vn = vcx * nx + vcy * ny + vcz * nz
+    fn, load, kn_tangent, kt, gamma_t, x_max, d_max = normal_force(
+        p, delta, r_eff, m_eff, 0.0, h_old[H_XMAX], h_old[H_DMAX], hertz, mepa, adhesive)
+    fn_damped = normal_force(p, delta, r_eff, m_eff, -vn, h_old[H_XMAX], h_old[H_DMAX],
+                             hertz, mepa, adhesive)[0]
+    if p[TOTAL_LOAD] > 0.0:
+        load = abs(fn_damped)
+    damping = (fn_damped - fn) * (-vn) * dt  # γ_n v_n² dt
+    plastic = 0.0
+    if mepa is not None:
+        n = p[N_EXP]
+        k2 = p[K2]
+        x_p_new = (1.0 - p[K1] / k2) * x_max
+        elastic = mepa_stored_energy(k2, n, delta, x_p_new)
+        if x_max != h_old[H_XMAX]:
+            # the history moved (virgin loading, adhesive branch): plastic work = the
+            # trapezoid work of the elastic-plastic force over the last drift (the overlap
+            # changed by -v_n dt) minus the change of stored energy; the old point lies on
+            # the old k2 line, since the history always passes through it
+            d_old = delta + vn * dt
+            if d_old < 0.0:
+                d_old = 0.0
+            x_p_old = (1.0 - p[K1] / k2) * h_old[H_XMAX]
+            f_old = 0.0
+            e_old = 0.0
+            if h_old[H_XMAX] > 0.0:
+                f_old = k2 * (d_old ** n - x_p_old)
+                e_old = mepa_stored_energy(k2, n, d_old, x_p_old)
+            plastic = 0.5 * (f_old + fn) * (delta - d_old) - (elastic - e_old)
+    elif hertz is not None:
+        elastic = 0.4 * fn * delta
+    else:
+        elastic = 0.5 * fn * delta
+    friction = 0.0
+    stiffening = 0.0
+    kn_old = kn_tangent
+    kt_old = kt
+    if tangential is not None or rolling is not None:
+        d_prev = delta + vn * dt  # the overlap before the last drift
+        if d_prev > 0.0 and (hertz is not None or (mepa is not None and h_old[H_DMAX] > 0.0)):
+            old = normal_force(p, d_prev, r_eff, m_eff, 0.0, h_old[H_XMAX], h_old[H_DMAX],
+                               hertz, mepa, adhesive)
+            kn_old = old[2]
+            kt_old = old[3]
+    if tangential is not None and kt > 0.0:
+        vtx = vcx - vn * nx
+        vty = vcy - vn * ny
+        vtz = vcz - vn * nz
+        sx, sy, sz = _rotate_into_plane(h_old[H_SX], h_old[H_SY], h_old[H_SZ], nx, ny, nz)
+        stiffening += 0.5 * (kt - kt_old) * (sx * sx + sy * sy + sz * sz)
+        sx += vtx * dt
+        sy += vty * dt
+        sz += vtz * dt
+        trial = kt * math.sqrt(sx * sx + sy * sy + sz * sz)
+        cap = p[MU_S] * load
+        if trial > cap:  # sliding: the capped force times the slip, |ξ_trial| - |ξ_capped|
+            friction += cap * (trial - cap) / kt
+        else:
+            damping += gamma_t * (vtx * vtx + vty * vty + vtz * vtz) * dt
+        elastic += 0.5 * kt * (h_new[H_SX] ** 2 + h_new[H_SY] ** 2 + h_new[H_SZ] ** 2)
+    if rolling is not None:
+        mu_r = p[MU_R]
+        kr = 2.25 * kn_tangent * mu_r * mu_r * r_eff * r_eff
+        if kr > 0.0:
+            wrx = wix - wjx
+            wry = wiy - wjy
+            wrz = wiz - wjz
+            wn = wrx * nx + wry * ny + wrz * nz
+            wrx -= wn * nx
+            wry -= wn * ny
+            wrz -= wn * nz
+            mx, my, mz = _rotate_into_plane(h_old[H_MX], h_old[H_MY], h_old[H_MZ], nx, ny, nz)
+            kr_old = 2.25 * kn_old * mu_r * mu_r * r_eff * r_eff
+            if kr_old > 0.0:
+                stiffening += 0.5 * (mx * mx + my * my + mz * mz) * (1.0 / kr - 1.0 / kr_old)
+            mx -= kr * wrx * dt
+            my -= kr * wry * dt
+            mz -= kr * wrz * dt
+            trial = math.sqrt(mx * mx + my * my + mz * mz)
+            cap = mu_r * r_eff * load
+            if trial > cap:  # rolling at the cap: the capped torque times the plastic rotation
+                friction += cap * (trial - cap) / kr
+            elif p[ETA_R] > 0.0 and inv_rolling_inertia > 0.0:
+                c_r = p[ETA_R] * 2.0 * math.sqrt(kr / inv_rolling_inertia)
+                damping += c_r * (wrx * wrx + wry * wry + wrz * wrz) * dt
+            elastic += 0.5 * (h_new[H_MX] ** 2 + h_new[H_MY] ** 2 + h_new[H_MZ] ** 2) / kr
+    return elastic, damping, friction, plastic, stiffening
+
+
+@kernel
 def load_history(hist, k, tangential, rolling, mepa):
     """The history of contact ``k`` as a tuple (zeros in the slots a scene does not use).
 

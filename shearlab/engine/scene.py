@@ -39,6 +39,8 @@ from shearlab.engine.step import (
     DONE,
     GUARD_OVERLAP,
     GUARD_SPEED,
+    N_CHUNK_STATS,
+    N_LEDGER,
     N_SCALAR_COLUMNS,
     N_WALL_COLUMNS,
     REBUILD,
@@ -49,6 +51,9 @@ from shearlab.engine.walls import Wall
 from shearlab.errors import InputError, SimulationError
 
 _WALL_COLUMNS = ("fx_n", "fy_n", "fz_n", "torque_nm", "x_m", "y_m", "z_m", "angle_rad")
+# sample columns of a ledger scene, after the four the kernel always records
+LEDGER_COLUMNS = ("wall_work_j", "gravity_work_j", "elastic_energy_j", "damping_j", "friction_j",
+                  "plastic_j", "stiffening_j")
 
 
 def _as_vectors(values, n: int, what: str) -> np.ndarray:
@@ -100,6 +105,11 @@ class Scene:
         characteristic speed, at least 10 m/s.
     threads
         Threads for the force loops (default: numba's current count).
+    ledger
+        Compile the energy ledger (see :func:`energy_balance`): each sample then also has the
+        work of the walls and of gravity on the particles since the scene was built, the
+        elastic energy stored in the contacts, and the energy dissipated in dashpots, at the
+        friction caps and by plastic flow. For verification; off by default (it costs time).
     """
 
     def __init__(self, radius, pos, *, density, law: ContactLaw, walls: Sequence[Wall] = (),
@@ -108,7 +118,7 @@ class Scene:
                  dt_safety: float = DEFAULT_DT_SAFETY, max_stress: float | None = None,
                  impact_speed: float | None = None, skin: float | None = None,
                  max_overlap_ratio: float = 0.1, speed_limit: float | None = None,
-                 threads: int | None = None) -> None:
+                 threads: int | None = None, ledger: bool = False) -> None:
         radius = np.array(radius, dtype=float).reshape(-1)
         n = radius.size
         if n and not (np.all(np.isfinite(radius)) and radius.min() > 0.0):
@@ -157,6 +167,8 @@ class Scene:
                 raise InputError(f"periodic: {periodic!r}: allowed lengths >= 0 (0 = not periodic)")
         self.periodic_length = lengths
         self._periodic = selector if np.any(lengths > 0) else None
+        self._ledger = selector if ledger else None
+        self.energy = np.zeros(N_LEDGER)
         # history columns: tangential spring, rolling spring, MEPA normal history
         self.history_width = history_columns(self._tangential is not None,
                                              self._rolling is not None, self._mepa is not None)
@@ -283,6 +295,7 @@ class Scene:
             "rolling": self._rolling is not None,
             "cylinders": self._cylinders is not None,
             "periodic": self._periodic is not None,
+            "ledger": getattr(self, "_ledger", None) is not None,
         }
 
     @property
@@ -476,7 +489,7 @@ class Scene:
         chunks = self.chunk_bounds.size - 1
         if getattr(self, "force_buffer", None) is None or self.force_buffer.shape[:2] != (chunks, n):
             self.force_buffer = np.zeros((chunks, n, 6))
-            self.chunk_stats = np.zeros((chunks, 5))
+            self.chunk_stats = np.zeros((chunks, N_CHUNK_STATS))
             self.wall_acc = np.zeros((chunks, nw, 4))
         most = int(np.diff(self.start).max()) if n else 0
         if getattr(self, "scratch", None) is None or self.scratch.shape[:2] != (chunks, most + 128):
@@ -509,6 +522,10 @@ class Scene:
         sample_scalar = np.zeros((n_samples, N_SCALAR_COLUMNS))
         interval_acc = np.zeros((nw + 1, 4))
         first_step = self.step_count
+        if not hasattr(self, "energy"):  # a scene pickled before the ledger existed
+            self._ledger = None
+            self.energy = np.zeros(N_LEDGER)
+            self.chunk_stats = np.zeros((self.chunk_bounds.size - 1, N_CHUNK_STATS))
         previous_threads = numba.get_num_threads()
         # a scene saved on a machine (or with NUMBA_NUM_THREADS) allowing more threads runs
         # on what this process has; only round-off differs
@@ -534,9 +551,9 @@ class Scene:
                     self.chunk_bounds, self.force_buffer, self.chunk_stats, self.wall_acc,
                     self.scratch, self.scratch_index,
                     n_steps - done, sample_every, done, sample_wall, sample_scalar,
-                    interval_acc, self._kick_first,
+                    interval_acc, self._kick_first, self.energy,
                     self._hertz, self._mepa, self._adhesive, self._tangential, self._rolling,
-                    self._cylinders, self._periodic)
+                    self._cylinders, self._periodic, self._ledger)
                 done += steps
                 self.step_count += steps
                 self._kick_first = 1.0
@@ -563,6 +580,9 @@ class Scene:
             "contacts": sample_scalar[:, 2].astype(np.int64),
             "max_speed_m_s": sample_scalar[:, 3],
         }
+        if self._ledger is not None:
+            for q, col in enumerate(LEDGER_COLUMNS):
+                data[col] = sample_scalar[:, 4 + q]
         for w, wall in enumerate(self.walls):
             for q, col in enumerate(_WALL_COLUMNS):
                 data[f"{wall.name}_{col}"] = sample_wall[:, w, q]

@@ -26,7 +26,7 @@ from numba import prange
 
 from shearlab.engine.jit import kernel
 
-from shearlab.engine.laws import contact_response, load_history, param_tuple, store_history
+from shearlab.engine.laws import contact_energy, contact_response, load_history, param_tuple, store_history
 
 # wall kinds
 PLANE = 0
@@ -42,9 +42,19 @@ GUARD_SPEED = 3
 # columns of the per-sample wall record
 W_FX, W_FY, W_FZ, W_TORQUE, W_OX, W_OY, W_OZ, W_ANGLE = range(8)
 N_WALL_COLUMNS = 8
-# columns of the per-sample scalar record
-S_KINETIC, S_MAX_OVERLAP, S_CONTACTS, S_MAX_SPEED = range(4)
-N_SCALAR_COLUMNS = 4
+# columns of the per-sample scalar record (the ledger's only in ledger scenes)
+(S_KINETIC, S_MAX_OVERLAP, S_CONTACTS, S_MAX_SPEED, S_WALL_WORK, S_GRAVITY_WORK, S_ELASTIC,
+ S_DAMPING, S_FRICTION, S_PLASTIC, S_STIFFENING) = range(11)
+N_SCALAR_COLUMNS = 11
+# the energy ledger's running sums (J, since the scene was built): work of the walls on the
+# particles, work of gravity, dissipation in dashpots, at the friction caps, by plastic flow,
+# and the energy springs gain when their stiffness rises (laws.contact_energy)
+E_WALL, E_GRAVITY, E_DAMPING, E_FRICTION, E_PLASTIC, E_STIFFENING = range(6)
+N_LEDGER = 6
+# columns of the per-chunk statistics
+(C_MAX_RATIO, C_CONTACTS, C_MAX_DISP, C_MAX_SPEED, C_KINETIC, C_ELASTIC, C_DAMPING, C_FRICTION,
+ C_PLASTIC, C_GRAVITY, C_STIFFENING) = range(11)
+N_CHUNK_STATS = 11
 
 # wall servo columns: active (0/1), target compressive force (N), gain (m/s/N), max speed
 # (m/s), integral time (s; 0 = proportional only), integral of the force error (N s),
@@ -82,9 +92,9 @@ def advance_kernel(
     chunk_bounds, force_buffer, chunk_stats, wall_acc, scratch, scratch_index,
     # sampling
     n_steps, sample_every, step_in_call, sample_wall, sample_scalar, interval_acc,
-    kick_first,
+    kick_first, energy,
     # compile-time selectors (None or not None)
-    hertz, mepa, adhesive, tangential, rolling, cylinders, periodic,
+    hertz, mepa, adhesive, tangential, rolling, cylinders, periodic, ledger,
 ):
     n_walls = wall_kind.shape[0]
     n_chunks = chunk_bounds.shape[0] - 1
@@ -98,6 +108,11 @@ def advance_kernel(
         for c in prange(n_chunks):
             max_ratio = 0.0
             contacts = 0
+            e_elastic = 0.0
+            e_damping = 0.0
+            e_friction = 0.0
+            e_plastic = 0.0
+            e_stiffening = 0.0
             p_bulk = param_tuple(params, 0)
             for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
                 xi = pos[i, 0]
@@ -168,15 +183,28 @@ def advance_kernel(
                     p = p_bulk
                     if row_of[i] != 0 or row_of[j] != 0:
                         p = param_tuple(params, row_of[i] if row_of[i] > row_of[j] else row_of[j])
+                    h_old = load_history(hist, k, tangential, rolling, mepa)
                     fx, fy, fz, ax, ay, az, bx, by, bz, fn, h = contact_response(
                         p, delta, nx, ny, nz, r_eff, m_eff, inv_ir,
                         ri - 0.5 * delta, rj - 0.5 * delta,
                         vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], vel[i, 2] - vel[j, 2],
                         omega[i, 0], omega[i, 1], omega[i, 2],
                         omega[j, 0], omega[j, 1], omega[j, 2],
-                        dt, load_history(hist, k, tangential, rolling, mepa),
-                        hertz, mepa, adhesive, tangential, rolling)
+                        dt, h_old, hertz, mepa, adhesive, tangential, rolling)
                     store_history(hist, k, h, tangential, rolling, mepa)
+                    if ledger is not None:
+                        el, dm, fr, pl, st = contact_energy(
+                            p, delta, nx, ny, nz, r_eff, m_eff, inv_ir,
+                            ri - 0.5 * delta, rj - 0.5 * delta,
+                            vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], vel[i, 2] - vel[j, 2],
+                            omega[i, 0], omega[i, 1], omega[i, 2],
+                            omega[j, 0], omega[j, 1], omega[j, 2],
+                            dt, h_old, h, hertz, mepa, adhesive, tangential, rolling)
+                        e_elastic += el
+                        e_damping += dm
+                        e_friction += fr
+                        e_plastic += pl
+                        e_stiffening += st
                     fix += fx
                     fiy += fy
                     fiz += fz
@@ -195,8 +223,14 @@ def advance_kernel(
                 force_buffer[c, i, 3] += tix
                 force_buffer[c, i, 4] += tiy
                 force_buffer[c, i, 5] += tiz
-            chunk_stats[c, 0] = max_ratio
-            chunk_stats[c, 1] = contacts
+            chunk_stats[c, C_MAX_RATIO] = max_ratio
+            chunk_stats[c, C_CONTACTS] = contacts
+            if ledger is not None:
+                chunk_stats[c, C_ELASTIC] = e_elastic
+                chunk_stats[c, C_DAMPING] = e_damping
+                chunk_stats[c, C_FRICTION] = e_friction
+                chunk_stats[c, C_PLASTIC] = e_plastic
+                chunk_stats[c, C_STIFFENING] = e_stiffening
 
         # new wall states (used by the kinematic particles' positions at t + dt)
         # servo velocity from the previous step's measured force
@@ -228,11 +262,23 @@ def advance_kernel(
 
         # ---- 2. per particle: walls, gravity, kick, drift ------------------------------
         for c in prange(n_chunks):
-            max_ratio = chunk_stats[c, 0]
-            contacts = chunk_stats[c, 1]
+            max_ratio = chunk_stats[c, C_MAX_RATIO]
+            contacts = chunk_stats[c, C_CONTACTS]
             max_disp_sq = 0.0
             max_v_sq = 0.0
             kinetic = 0.0
+            e_elastic = 0.0
+            e_damping = 0.0
+            e_friction = 0.0
+            e_plastic = 0.0
+            e_gravity = 0.0
+            e_stiffening = 0.0
+            if ledger is not None:
+                e_elastic = chunk_stats[c, C_ELASTIC]
+                e_damping = chunk_stats[c, C_DAMPING]
+                e_friction = chunk_stats[c, C_FRICTION]
+                e_plastic = chunk_stats[c, C_PLASTIC]
+                e_stiffening = chunk_stats[c, C_STIFFENING]
             for w in range(n_walls):
                 for q in range(4):
                     wall_acc[c, w, q] = 0.0
@@ -366,14 +412,26 @@ def advance_kernel(
                     svx = wall_vel[w, 0] + om * (ay * pzw - az * pyw)
                     svy = wall_vel[w, 1] + om * (az * pxw - ax * pzw)
                     svz = wall_vel[w, 2] + om * (ax * pyw - ay * pxw)
+                    h_old = load_history(wall_hist, kw, tangential, rolling, mepa)
+                    pw = param_tuple(params, wall_row[w])
                     cfx, cfy, cfz, cax, cay, caz, cbx, cby, cbz, fn, h = contact_response(
-                        param_tuple(params, wall_row[w]), delta, nx, ny, nz, ri, 1.0 / imi,
+                        pw, delta, nx, ny, nz, ri, 1.0 / imi,
                         inv_rolling[i], lever, 0.0,
                         vel[i, 0] - svx, vel[i, 1] - svy, vel[i, 2] - svz,
                         omega[i, 0], omega[i, 1], omega[i, 2], om * ax, om * ay, om * az,
-                        dt, load_history(wall_hist, kw, tangential, rolling, mepa),
-                        hertz, mepa, adhesive, tangential, rolling)
+                        dt, h_old, hertz, mepa, adhesive, tangential, rolling)
                     store_history(wall_hist, kw, h, tangential, rolling, mepa)
+                    if ledger is not None:
+                        el, dm, fr, pl, st = contact_energy(
+                            pw, delta, nx, ny, nz, ri, 1.0 / imi, inv_rolling[i], lever, 0.0,
+                            vel[i, 0] - svx, vel[i, 1] - svy, vel[i, 2] - svz,
+                            omega[i, 0], omega[i, 1], omega[i, 2], om * ax, om * ay, om * az,
+                            dt, h_old, h, hertz, mepa, adhesive, tangential, rolling)
+                        e_elastic += el
+                        e_damping += dm
+                        e_friction += fr
+                        e_plastic += pl
+                        e_stiffening += st
                     fx += cfx
                     fy += cfy
                     fz += cfz
@@ -419,6 +477,8 @@ def advance_kernel(
                 xi += vx * dt
                 yi += vy * dt
                 zi += vz * dt
+                if ledger is not None:
+                    e_gravity += (gravity[0] * vx + gravity[1] * vy + gravity[2] * vz) * dt / imi
                 pos[i, 0] = xi
                 pos[i, 1] = yi
                 pos[i, 2] = zi
@@ -431,11 +491,18 @@ def advance_kernel(
                 dsq = ddx * ddx + ddy * ddy + ddz * ddz
                 if dsq > max_disp_sq or dsq != dsq:
                     max_disp_sq = dsq
-            chunk_stats[c, 0] = max_ratio
-            chunk_stats[c, 1] = contacts
-            chunk_stats[c, 2] = max_disp_sq
-            chunk_stats[c, 3] = max_v_sq
-            chunk_stats[c, 4] = kinetic
+            chunk_stats[c, C_MAX_RATIO] = max_ratio
+            chunk_stats[c, C_CONTACTS] = contacts
+            chunk_stats[c, C_MAX_DISP] = max_disp_sq
+            chunk_stats[c, C_MAX_SPEED] = max_v_sq
+            chunk_stats[c, C_KINETIC] = kinetic
+            if ledger is not None:
+                chunk_stats[c, C_ELASTIC] = e_elastic
+                chunk_stats[c, C_DAMPING] = e_damping
+                chunk_stats[c, C_FRICTION] = e_friction
+                chunk_stats[c, C_PLASTIC] = e_plastic
+                chunk_stats[c, C_GRAVITY] = e_gravity
+                chunk_stats[c, C_STIFFENING] = e_stiffening
 
         # ---- 3. walls: measured force, motion; samples; guards ----------------------------
         for w in range(n_walls):
@@ -445,6 +512,10 @@ def advance_kernel(
                     s += wall_acc[c, w, q]
                 wall_measured[w, q] = s
                 interval_acc[w, q] += s
+            if ledger is not None:  # the wall's work on the particles over this step's motion
+                energy[E_WALL] -= (wall_measured[w, 0] * wall_vel[w, 0] + wall_measured[w, 1] * wall_vel[w, 1]
+                                   + wall_measured[w, 2] * wall_vel[w, 2]
+                                   + wall_measured[w, 3] * wall_omega[w]) * dt
             for q in range(3):
                 wall_origin[w, q] += wall_vel[w, q] * dt
             wall_angle[w] += wall_omega[w] * dt
@@ -453,15 +524,23 @@ def advance_kernel(
         max_v_sq = 0.0
         contacts = 0.0
         kinetic = 0.0
+        elastic = 0.0
         for c in range(n_chunks):
-            if chunk_stats[c, 0] > max_ratio:
-                max_ratio = chunk_stats[c, 0]
-            if chunk_stats[c, 2] > max_disp_sq or chunk_stats[c, 2] != chunk_stats[c, 2]:
-                max_disp_sq = chunk_stats[c, 2]
-            if chunk_stats[c, 3] > max_v_sq or chunk_stats[c, 3] != chunk_stats[c, 3]:
-                max_v_sq = chunk_stats[c, 3]
-            contacts += chunk_stats[c, 1]
-            kinetic += chunk_stats[c, 4]
+            if chunk_stats[c, C_MAX_RATIO] > max_ratio:
+                max_ratio = chunk_stats[c, C_MAX_RATIO]
+            if chunk_stats[c, C_MAX_DISP] > max_disp_sq or chunk_stats[c, C_MAX_DISP] != chunk_stats[c, C_MAX_DISP]:
+                max_disp_sq = chunk_stats[c, C_MAX_DISP]
+            if chunk_stats[c, C_MAX_SPEED] > max_v_sq or chunk_stats[c, C_MAX_SPEED] != chunk_stats[c, C_MAX_SPEED]:
+                max_v_sq = chunk_stats[c, C_MAX_SPEED]
+            contacts += chunk_stats[c, C_CONTACTS]
+            kinetic += chunk_stats[c, C_KINETIC]
+            if ledger is not None:
+                elastic += chunk_stats[c, C_ELASTIC]
+                energy[E_DAMPING] += chunk_stats[c, C_DAMPING]
+                energy[E_FRICTION] += chunk_stats[c, C_FRICTION]
+                energy[E_PLASTIC] += chunk_stats[c, C_PLASTIC]
+                energy[E_GRAVITY] += chunk_stats[c, C_GRAVITY]
+                energy[E_STIFFENING] += chunk_stats[c, C_STIFFENING]
         if max_ratio > interval_acc[n_walls, 0]:
             interval_acc[n_walls, 0] = max_ratio
         if max_v_sq > interval_acc[n_walls, 1] or max_v_sq != max_v_sq:
@@ -480,6 +559,14 @@ def advance_kernel(
             sample_scalar[m, S_MAX_OVERLAP] = interval_acc[n_walls, 0]
             sample_scalar[m, S_CONTACTS] = contacts
             sample_scalar[m, S_MAX_SPEED] = math.sqrt(interval_acc[n_walls, 1])
+            if ledger is not None:
+                sample_scalar[m, S_WALL_WORK] = energy[E_WALL]
+                sample_scalar[m, S_GRAVITY_WORK] = energy[E_GRAVITY]
+                sample_scalar[m, S_ELASTIC] = elastic
+                sample_scalar[m, S_DAMPING] = energy[E_DAMPING]
+                sample_scalar[m, S_FRICTION] = energy[E_FRICTION]
+                sample_scalar[m, S_PLASTIC] = energy[E_PLASTIC]
+                sample_scalar[m, S_STIFFENING] = energy[E_STIFFENING]
             interval_acc[n_walls, 0] = 0.0
             interval_acc[n_walls, 1] = 0.0
         if max_ratio > max_overlap_ratio:

@@ -38,6 +38,14 @@ from shearlab.fidelity import Fidelity
 from shearlab.yamlio import read_yaml
 
 Progress = Callable[[str, float, str], None]  # (stage label, fraction done, status text)
+# A stage calls ``checkpoint(loop)`` after every chunk with what its loop needs to continue
+# (``frames`` so far and a few scalars); ``run(..., resume=loop)`` continues from there with
+# the model as it was at that call, skipping the stage's set-up (the servo keeps its state).
+Checkpoint = Callable[[dict], None]
+
+
+def _no_checkpoint(loop: dict) -> None:
+    return None
 
 
 def _no_progress(label: str, fraction: float, status: str) -> None:
@@ -106,8 +114,9 @@ class Fill:
     min_time_s: float = 0.05
 
     def run(self, model: CellModel, fidelity: Fidelity, progress: Progress = _no_progress,
-            label: str = "fill") -> StageResult:
-        frames = []
+            label: str = "fill", resume: dict | None = None,
+            checkpoint: Checkpoint = _no_checkpoint) -> StageResult:
+        frames = [] if resume is None else list(resume["frames"])
         threshold = 0.5 * model.free_mass_kg * (self.settle_speed_mm_s / 1e3) ** 2
         chunk = _steps_for_time(model, self.check_every_s)
         reached = False
@@ -124,6 +133,7 @@ class Fill:
             if model.scene.time >= self.min_time_s and (ke < threshold or moved_mm < self.settle_height_mm):
                 reached = True
                 break
+            checkpoint({"frames": frames})
         model.scene.set_law(model.material.contact_law())  # full adhesion from here on
         model.lower_lid_onto_bed()
         records = pd.concat(frames, ignore_index=True)
@@ -134,7 +144,16 @@ class Fill:
 @dataclass(frozen=True)
 class Consolidate:
     """Lower the lid under servo to ``sigma_kpa`` and hold until σ is within ``tolerance``
-    and the lid has moved less than ``settle_mm`` over the last ``check_every_s``."""
+    and the lid has moved less than ``settle_mm`` over the last ``check_every_s``.
+
+    The time limit ``max_time_s`` counts from the moment the bed carries the load
+    (σ ≥ 80 % of the target, where the servo leaves its speed limit). Before that the lid
+    descends at the servo's full speed while a loose cohesive bed compacts (by ~15 % of its
+    height in the standard cell), which no fixed time can bound for every cell and speed;
+    that approach is bounded by the lid's height above the base over the servo speed. A
+    fixed 0.5 s cap stopped the standard-cell consolidation of the 5 % mc ore at 1 % of
+    its target (shearlab 0.1, session 2).
+    """
 
     sigma_kpa: float
     tolerance: float = 0.02
@@ -142,27 +161,54 @@ class Consolidate:
     check_every_s: float = 0.005
     max_time_s: float = 0.5
 
+    LOADED_FRACTION = 0.8  # σ/σ_target at which the servo leaves its speed limit (cell.set_normal_stress)
+
     def run(self, model: CellModel, fidelity: Fidelity, progress: Progress = _no_progress,
-            label: str = "consolidate") -> StageResult:
-        model.set_shear_velocity(0.0)
-        model.set_normal_stress(self.sigma_kpa * 1e3, fidelity.servo_speed_mm_s / 1e3)
+            label: str = "consolidate", resume: dict | None = None,
+            checkpoint: Checkpoint = _no_checkpoint) -> StageResult:
+        if resume is None:
+            model.set_shear_velocity(0.0)
+            model.set_normal_stress(self.sigma_kpa * 1e3, fidelity.servo_speed_mm_s / 1e3)
+            frames, t0 = [], model.scene.time
+        else:
+            frames, t0 = list(resume["frames"]), resume["t0"]
         chunk = _steps_for_time(model, self.check_every_s)
-        frames = []
-        t0 = model.scene.time
+        loaded_at = self._loaded_at(pd.concat(frames, ignore_index=True)) if frames else None
+        approach = self.approach_limit_s(model, fidelity)
         reached = False
-        while model.scene.time - t0 < self.max_time_s:
+        while True:
+            limit = (loaded_at - t0 if loaded_at is not None else approach) + self.max_time_s
+            if model.scene.time - t0 >= limit:
+                break
             rec = _advance(model, chunk, 10, label)
             frames.append(rec)
             sigma = float(rec.sigma_kpa.iloc[-1])
+            if loaded_at is None:
+                loaded_at = self._loaded_at(rec)
             moved = abs(float(rec.lid_height_mm.iloc[-1] - rec.lid_height_mm.iloc[0]))
-            progress(label, min(1.0, (model.scene.time - t0) / self.max_time_s),
+            progress(label, min(1.0, (model.scene.time - t0) / limit),
                      f"σ {sigma:.2f}/{self.sigma_kpa:.2f} kPa")
             if abs(sigma / self.sigma_kpa - 1.0) < self.tolerance and moved < self.settle_mm:
                 reached = True
                 break
+            checkpoint({"frames": frames, "t0": t0})
         records = pd.concat(frames, ignore_index=True)
+        note = ""
+        if not reached:
+            note = (f"σ {float(records.sigma_kpa.iloc[-1]):.2f} of {self.sigma_kpa:.2f} kPa "
+                    + (f"{self.max_time_s} s after loading" if loaded_at is not None
+                       else "when the lid's descent limit was spent"))
         return StageResult(label, "consolidate", records, sigma_kpa=float(records.sigma_kpa.iloc[-1]),
-                           rho_b_kg_m3=float(records.rho_b_kg_m3.iloc[-1]), reached=reached)
+                           rho_b_kg_m3=float(records.rho_b_kg_m3.iloc[-1]), reached=reached, note=note)
+
+    def _loaded_at(self, records: pd.DataFrame) -> float | None:
+        """Time of the first sample at which the bed carries the load, or None."""
+        hit = records.time_s[records.sigma_kpa >= self.LOADED_FRACTION * self.sigma_kpa]
+        return float(hit.iloc[0]) if len(hit) else None
+
+    def approach_limit_s(self, model: CellModel, fidelity: Fidelity) -> float:
+        """Longest descent at full servo speed: the lid's height above the base / speed."""
+        return model.lid_height_m() / (fidelity.servo_speed_mm_s / 1e3)
 
 
 @dataclass(frozen=True)
@@ -184,12 +230,17 @@ class Preshear:
     max_displacement_mm: float = 40.0
 
     def run(self, model: CellModel, fidelity: Fidelity, progress: Progress = _no_progress,
-            label: str = "preshear") -> StageResult:
-        v = _start_shearing(model, fidelity, self.sigma_kpa)
+            label: str = "preshear", resume: dict | None = None,
+            checkpoint: Checkpoint = _no_checkpoint) -> StageResult:
+        if resume is None:
+            v = _start_shearing(model, fidelity, self.sigma_kpa)
+            frames = []
+            start = model.scene.wall_angle[model.scene.wall_index("base")] * model.cell.shear_radius_m * 1e3
+        else:
+            v = fidelity.shear_velocity_mm_s
+            frames, start = list(resume["frames"]), resume["start"]
         window_samples = max(2, int(round(self.window_mm / fidelity.sample_displacement_mm)))
         chunk = _steps_for_displacement(model, self.window_mm, v)
-        frames = []
-        start = model.scene.wall_angle[model.scene.wall_index("base")] * model.cell.shear_radius_m * 1e3
         reached = False
         while True:
             frames.append(_advance(model, chunk, window_samples, label))
@@ -208,6 +259,7 @@ class Preshear:
                     break
             if moved >= self.max_displacement_mm:
                 break
+            checkpoint({"frames": frames, "start": start})
         model.set_shear_velocity(0.0)
         last = frames[-1]
         return StageResult(label, "preshear", rec, sigma_kpa=float(last.sigma_kpa.mean()),
@@ -227,7 +279,9 @@ class Unload:
     relax_time_s: float = 0.02
 
     def run(self, model: CellModel, fidelity: Fidelity, progress: Progress = _no_progress,
-            label: str = "unload") -> StageResult:
+            label: str = "unload", resume: dict | None = None,
+            checkpoint: Checkpoint = _no_checkpoint) -> StageResult:
+        """Short (a few mm): not checkpointed inside; ``resume`` never comes."""
         v = fidelity.shear_velocity_mm_s
         frames = []
         model.set_shear_velocity(-v / 1e3)
@@ -263,13 +317,18 @@ class ShearToFailure:
     max_displacement_mm: float = 15.0
 
     def run(self, model: CellModel, fidelity: Fidelity, progress: Progress = _no_progress,
-            label: str = "shear") -> StageResult:
-        v = _start_shearing(model, fidelity, self.sigma_kpa)
+            label: str = "shear", resume: dict | None = None,
+            checkpoint: Checkpoint = _no_checkpoint) -> StageResult:
+        if resume is None:
+            v = _start_shearing(model, fidelity, self.sigma_kpa)
+            frames = []
+        else:
+            v = fidelity.shear_velocity_mm_s
+            frames = list(resume["frames"])
         chunk_mm = 0.5
         n_samples = max(2, int(round(chunk_mm / fidelity.sample_displacement_mm)))
         chunk = _steps_for_displacement(model, chunk_mm, v)
         smooth = max(1, int(round(self.smooth_mm / fidelity.sample_displacement_mm)))
-        frames = []
         start = None
         reached = False
         while True:
@@ -289,6 +348,7 @@ class ShearToFailure:
                 break
             if moved[-1] >= self.max_displacement_mm:
                 break
+            checkpoint({"frames": frames})
         model.set_shear_velocity(0.0)
         around = slice(max(0, peak - smooth), peak + smooth + 1)
         return StageResult(label, "shear", rec, sigma_kpa=float(rec.sigma_kpa.iloc[around].mean()),

@@ -5,7 +5,9 @@ plan, evaluates the shear points with :mod:`shearlab.analysis` and returns a
 :class:`Result`. With ``out`` it writes, as it goes:
 
 * ``checkpoint.pkl`` after every finished stage (the whole cell state and the results so
-  far; ``resume=True`` continues from it and loses nothing);
+  far; ``resume=True`` continues from it and loses nothing), and every
+  ``checkpoint_every_s`` (5 min) of wall time inside a long stage (the stage continues from
+  its last chunk: a standard-cell preshear takes an hour);
 * ``records/<stage>.csv`` (the stage's time series) and ``snapshots/<stage>.vtk`` (particles,
   for ParaView);
 * at the end ``run.json`` (card, protocol, fidelity, versions, seed, wall time per stage,
@@ -43,6 +45,7 @@ from shearlab.tasks import check_scheduler, run_tasks
 from shearlab.vtk import write_particles_vtk
 
 CHECKPOINT = "checkpoint.pkl"
+CHECKPOINT_EVERY_S = 300.0  # wall time between checkpoints inside a long stage
 SHEAR_ZONE_DIAMETERS = 10.0  # shear-band thickness for the inertial number (Schulze: ~10 d)
 
 
@@ -188,13 +191,27 @@ def _write_stage_files(out: Path | None, model: CellModel, result: StageResult) 
 
 
 def _timed_stage(model: CellModel, label: str, stage, fidelity: Fidelity,
-                 progress: Progress = _no_progress) -> StageResult:
-    """Run one stage and note its wall time and steps in its result."""
+                 progress: Progress = _no_progress, partial: dict | None = None,
+                 save_partial=None) -> StageResult:
+    """Run one stage and note its wall time and steps in its result.
+
+    ``partial`` is the stage's loop state from a checkpoint inside it (it continues from
+    there, counting the time and steps it had); ``save_partial(loop)`` is called after every
+    chunk with that state plus the label, time and steps so far."""
     t0 = time.perf_counter()
     steps0 = model.scene.step_count
-    result = stage.run(model, fidelity, progress, label=label)
-    result.wall_time_s = time.perf_counter() - t0
-    result.steps = model.scene.step_count - steps0
+    wall_before = partial["wall_time_s"] if partial else 0.0
+    steps_before = partial["steps"] if partial else 0
+
+    def checkpoint(loop: dict) -> None:
+        if save_partial is not None:
+            save_partial({**loop, "label": label, "wall_time_s": wall_before + time.perf_counter() - t0,
+                          "steps": steps_before + model.scene.step_count - steps0})
+
+    loop = {k: v for k, v in partial.items() if k not in ("label", "wall_time_s", "steps")} if partial else None
+    result = stage.run(model, fidelity, progress, label=label, resume=loop, checkpoint=checkpoint)
+    result.wall_time_s = wall_before + time.perf_counter() - t0
+    result.steps = steps_before + model.scene.step_count - steps0
     return result
 
 
@@ -211,10 +228,13 @@ def _run_point(payload) -> bytes:
 def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | None = None,
              fidelity: Fidelity | str = "quick", out: str | Path | None = None, seed: int = 1,
              jobs: int = 1, resume: bool = False, progress: Progress | None = None,
-             scheduler=None, threads: int | None = None) -> Result:
+             scheduler=None, threads: int | None = None,
+             checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> Result:
     """Run ``test`` on ``material``; see the module docstring. ``scheduler`` (a Dask address
     or ``distributed.Client``) sends the independent shear points to a Dask cluster.
-    ``threads`` overrides the fidelity's engine threads (a run beside others uses one)."""
+    ``threads`` overrides the fidelity's engine threads (a run beside others uses one).
+    A stage running in this process is also checkpointed inside, at most every
+    ``checkpoint_every_s`` of wall time, so a kill loses no more than that."""
     progress = progress or _no_progress
     fidelity = Fidelity.load(fidelity) if isinstance(fidelity, (str, Path)) else fidelity
     cell = cell or fidelity.cell
@@ -253,6 +273,14 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
         model.scene.threads = threads
     done = {r.label for r in state["results"]}
     pending_points = []
+    last_save = [time.perf_counter()]
+
+    def save_partial(loop: dict) -> None:
+        if out is not None and time.perf_counter() - last_save[0] >= checkpoint_every_s:
+            state["partial"] = loop
+            _save(out, state)
+            last_save[0] = time.perf_counter()
+
     for label, stage in plan:
         if label in done:
             continue
@@ -260,7 +288,10 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
         if test.mode == "saved-preshear" and kind in ("unload", "shear") and state["saved_preshear"]:
             pending_points.append((label, stage))
             continue
-        result = _timed_stage(model, label, stage, fidelity, progress)
+        partial = state.get("partial")
+        partial = partial if partial and partial["label"] == label else None
+        result = _timed_stage(model, label, stage, fidelity, progress, partial, save_partial)
+        state["partial"] = None
         state["results"].append(result)
         if test.mode == "saved-preshear" and label == "preshear-0":
             state["saved_preshear"] = pickle.dumps(model)

@@ -62,29 +62,36 @@ def test_small_locus_stages_and_outputs(finished_run):
 
 
 def test_killed_and_resumed_run_repeats_the_uninterrupted_one(test_material, finished_run, tmp_path):
-    """Stop after the preshear (as a kill would), resume from the checkpoint: same points."""
+    """Killed inside the preshear (as a kill would, after a checkpoint in that stage), resumed
+    from the checkpoint: the stage continues from its last chunk and gives the same points."""
+    from shearlab.run import run_test
+
     reference, _ = finished_run
     test = small_test()
     out = tmp_path / "interrupted"
-    from shearlab import protocol
+    seen = []
 
-    original = protocol.Unload.run
+    def killed_in_preshear(label, fraction, status):
+        if label == "preshear-0":
+            seen.append(fraction)
+            if len(seen) == 2:
+                raise KeyboardInterrupt("killed")
 
-    def killed(self, *args, **kwargs):
-        raise KeyboardInterrupt("killed")
-
-    protocol.Unload.run = killed
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            test.run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3)
-    finally:
-        protocol.Unload.run = original
+    with pytest.raises(KeyboardInterrupt):
+        run_test(test, test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
+                 progress=killed_in_preshear, checkpoint_every_s=0.0)
     with open(out / CHECKPOINT, "rb") as handle:
         state = pickle.load(handle)
-    assert [r.label for r in state["results"]] == ["fill", "consolidate", "preshear-0"]
-    resumed = test.run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3, resume=True)
+    assert [r.label for r in state["results"]] == ["fill", "consolidate"]
+    assert state["partial"]["label"] == "preshear-0" and len(state["partial"]["frames"]) == 1
+    resumed = run_test(test, test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
+                       resume=True)
     pd.testing.assert_frame_equal(resumed.shear_points.reset_index(drop=True),
                                   reference.shear_points.reset_index(drop=True))
+    preshear = [s for s in resumed.stages if s.label == "preshear-0"][0]
+    reference_preshear = [s for s in reference.stages if s.label == "preshear-0"][0]
+    pd.testing.assert_frame_equal(preshear.records, reference_preshear.records)
+    assert preshear.steps == reference_preshear.steps
 
 
 def test_resume_of_another_test_is_refused(test_material, finished_run):

@@ -6,6 +6,7 @@ The numbers it gives are not a material's flow properties; the tests check the m
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 
 import pytest
@@ -73,3 +74,19 @@ def finished_run(test_material, tmp_path_factory):
     out = tmp_path_factory.mktemp("run")
     result = small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3)
     return result, out
+
+
+def checkpoint_through_preshear(run_dir: Path, new_dir: Path) -> Path:
+    """``new_dir`` holding a finished saved-preshear run's checkpoint cut back to the end of
+    its preshear: resuming it runs only the shear points, from the same saved state (the
+    tests of where and how the points run need no fill of their own)."""
+    from shearlab.run import CHECKPOINT
+
+    with open(run_dir / CHECKPOINT, "rb") as handle:
+        state = pickle.load(handle)
+    state["results"] = [r for r in state["results"] if r.label in ("fill", "consolidate", "preshear-0")]
+    state["partial"] = None
+    new_dir.mkdir(parents=True)
+    with open(new_dir / CHECKPOINT, "wb") as handle:
+        pickle.dump(state, handle)
+    return new_dir

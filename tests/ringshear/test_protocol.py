@@ -15,7 +15,7 @@ from shearlab.errors import InputError
 from shearlab.protocol import YieldLocusTest, load_protocol
 from shearlab.run import CHECKPOINT
 
-from .conftest import FAST_STAGES, ROOT, TEST_CELL, TEST_FIDELITY, small_test
+from .conftest import FAST_STAGES, ROOT, TEST_CELL, TEST_FIDELITY, checkpoint_through_preshear, small_test
 
 
 def test_astm_plan_represhears_before_every_point():
@@ -139,21 +139,23 @@ def test_bad_card_and_fidelity_on_the_command_line(tmp_path):
 
 @pytest.fixture(scope="module")
 def single_thread_runs(test_material, tmp_path_factory):
-    """The small locus with single-threaded engines: serial, and its points on 2 processes."""
+    """The small locus with single-threaded engines: serial, and its points again on 2
+    processes from the serial run's saved preshear."""
     from dataclasses import replace
 
     fidelity = replace(TEST_FIDELITY, threads=1)
     out = tmp_path_factory.mktemp("single-thread")
     test = small_test()
     serial = test.run(test_material, TEST_CELL, fidelity, out=out / "serial", seed=4)
-    parallel = test.run(test_material, TEST_CELL, fidelity, out=out / "parallel", seed=4, jobs=2)
-    return fidelity, serial, parallel
+    parallel = test.run(test_material, TEST_CELL, fidelity, seed=4, jobs=2, resume=True,
+                        out=checkpoint_through_preshear(out / "serial", out / "parallel"))
+    return fidelity, serial, parallel, out / "serial"
 
 
 def test_parallel_shear_points_equal_the_serial_ones(single_thread_runs):
     """saved-preshear with --jobs 2: the points run in two processes and give exactly the
     points of the serial run (single-threaded engines, the same saved state)."""
-    _, serial, parallel = single_thread_runs
+    _, serial, parallel, _ = single_thread_runs
     pd.testing.assert_frame_equal(serial.shear_points.reset_index(drop=True),
                                   parallel.shear_points.reset_index(drop=True))
     assert parallel.facts["jobs"] == 2
@@ -162,10 +164,11 @@ def test_parallel_shear_points_equal_the_serial_ones(single_thread_runs):
 def test_shear_points_on_a_dask_cluster_equal_the_serial_ones(test_material, single_thread_runs, tmp_path):
     """--scheduler: the points go to a Dask cluster (a LocalCluster here) and come back equal."""
     distributed = pytest.importorskip("distributed")
-    fidelity, serial, _ = single_thread_runs
+    fidelity, serial, _, serial_out = single_thread_runs
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
-        result = small_test().run(test_material, TEST_CELL, fidelity, out=tmp_path / "dask", seed=4,
+        result = small_test().run(test_material, TEST_CELL, fidelity, seed=4, resume=True,
+                                  out=checkpoint_through_preshear(serial_out, tmp_path / "dask"),
                                   scheduler=cluster.scheduler_address)
     pd.testing.assert_frame_equal(serial.shear_points.reset_index(drop=True),
                                   result.shear_points.reset_index(drop=True))
@@ -178,7 +181,7 @@ def test_a_failed_point_costs_no_finished_point(test_material, finished_run, tmp
     from shearlab.errors import SimulationError
     from shearlab.tasks import TaskFailure
 
-    reference, _ = finished_run
+    reference, reference_out = finished_run
     original = run_module._run_point
     calls = []
     failed = []
@@ -192,9 +195,9 @@ def test_a_failed_point_costs_no_finished_point(test_material, finished_run, tmp
         return original(payload)
 
     monkeypatch.setattr(run_module, "_run_point", flaky)
-    out = tmp_path / "flaky"
+    out = checkpoint_through_preshear(reference_out, tmp_path / "flaky")
     with pytest.raises(TaskFailure, match="a worker died"):
-        small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3)
+        small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3, resume=True)
     with open(out / CHECKPOINT, "rb") as handle:
         state = pickle.load(handle)
     assert {"shear-1", "shear-3"} <= {r.label for r in state["results"]}

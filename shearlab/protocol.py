@@ -170,11 +170,12 @@ class Consolidate:
             model.set_shear_velocity(0.0)
             model.set_normal_stress(self.sigma_kpa * 1e3, fidelity.servo_speed_mm_s / 1e3)
             frames, t0 = [], model.scene.time
-        else:
+            approach = self.approach_limit_s(model, fidelity)
+        else:  # the limit of the stage's start, not of the lid's height now
             frames, t0 = list(resume["frames"]), resume["t0"]
+            approach = resume.get("approach", self.approach_limit_s(model, fidelity))
         chunk = _steps_for_time(model, self.check_every_s)
         loaded_at = self._loaded_at(pd.concat(frames, ignore_index=True)) if frames else None
-        approach = self.approach_limit_s(model, fidelity)
         reached = False
         while True:
             limit = (loaded_at - t0 if loaded_at is not None else approach) + self.max_time_s
@@ -191,7 +192,7 @@ class Consolidate:
             if abs(sigma / self.sigma_kpa - 1.0) < self.tolerance and moved < self.settle_mm:
                 reached = True
                 break
-            checkpoint({"frames": frames, "t0": t0})
+            checkpoint({"frames": frames, "t0": t0, "approach": approach})
         records = pd.concat(frames, ignore_index=True)
         note = ""
         if not reached:

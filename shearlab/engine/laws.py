@@ -266,6 +266,16 @@ def rolling_torque(p, load, kn_tangent, r_eff, inv_rolling_inertia, nx, ny, nz,
     return mx, my, mz, mx, my, mz
 
 
+@kernel(inline="always")
+def contact_velocity(nx, ny, nz, lever_i, lever_j, dvx, dvy, dvz, wix, wiy, wiz, wjx, wjy, wjz):
+    """Velocity of i relative to j at the contact point, ``dv - l_i ω_i × n - l_j ω_j × n``,
+    and its normal component ``v_n`` (< 0 when closing). Inlined into its callers."""
+    vcx = dvx - lever_i * (wiy * nz - wiz * ny) - lever_j * (wjy * nz - wjz * ny)
+    vcy = dvy - lever_i * (wiz * nx - wix * nz) - lever_j * (wjz * nx - wjx * nz)
+    vcz = dvz - lever_i * (wix * ny - wiy * nx) - lever_j * (wjx * ny - wjy * nx)
+    return vcx, vcy, vcz, vcx * nx + vcy * ny + vcz * nz
+
+
 @kernel
 def contact_response(p, delta, nx, ny, nz, r_eff, m_eff, inv_rolling_inertia, lever_i, lever_j,
                      dvx, dvy, dvz, wix, wiy, wiz, wjx, wjy, wjz, dt, h,
@@ -279,17 +289,8 @@ def contact_response(p, delta, nx, ny, nz, r_eff, m_eff, inv_rolling_inertia, le
     ``(fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, fn, h)``: the force on i (j gets minus it),
     the torques on i and on j about their centres, the normal force and the new history.
     """
-    # velocity of i relative to j at the contact point
-    cix = wiy * nz - wiz * ny
-    ciy = wiz * nx - wix * nz
-    ciz = wix * ny - wiy * nx
-    cjx = wjy * nz - wjz * ny
-    cjy = wjz * nx - wjx * nz
-    cjz = wjx * ny - wjy * nx
-    vcx = dvx - lever_i * cix - lever_j * cjx
-    vcy = dvy - lever_i * ciy - lever_j * cjy
-    vcz = dvz - lever_i * ciz - lever_j * cjz
-    vn = vcx * nx + vcy * ny + vcz * nz
+    vcx, vcy, vcz, vn = contact_velocity(nx, ny, nz, lever_i, lever_j, dvx, dvy, dvz,
+                                         wix, wiy, wiz, wjx, wjy, wjz)
     fn, load, kn_tangent, kt, gamma_t, x_max, d_max = normal_force(
         p, delta, r_eff, m_eff, -vn, h[H_XMAX], h[H_DMAX], hertz, mepa, adhesive)
     if p[TOTAL_LOAD] > 0.0:  # the convention of LIGGGHTS and Yade, for comparisons
@@ -378,16 +379,8 @@ def contact_energy(p, delta, nx, ny, nz, r_eff, m_eff, inv_rolling_inertia, leve
     The dashpot and cap terms use the half-step velocities the force used, so the ledger
     closes to first order in the step (``tests/engine/test_ledger.py`` measures it).
     """
-    cix = wiy * nz - wiz * ny
-    ciy = wiz * nx - wix * nz
-    ciz = wix * ny - wiy * nx
-    cjx = wjy * nz - wjz * ny
-    cjy = wjz * nx - wjx * nz
-    cjz = wjx * ny - wjy * nx
-    vcx = dvx - lever_i * cix - lever_j * cjx
-    vcy = dvy - lever_i * ciy - lever_j * cjy
-    vcz = dvz - lever_i * ciz - lever_j * cjz
-    vn = vcx * nx + vcy * ny + vcz * nz
+    vcx, vcy, vcz, vn = contact_velocity(nx, ny, nz, lever_i, lever_j, dvx, dvy, dvz,
+                                         wix, wiy, wiz, wjx, wjy, wjz)
     fn, load, kn_tangent, kt, gamma_t, x_max, d_max = normal_force(
         p, delta, r_eff, m_eff, 0.0, h_old[H_XMAX], h_old[H_DMAX], hertz, mepa, adhesive)
     fn_damped = normal_force(p, delta, r_eff, m_eff, -vn, h_old[H_XMAX], h_old[H_DMAX],

@@ -267,18 +267,13 @@ def advance_kernel(
             max_disp_sq = 0.0
             max_v_sq = 0.0
             kinetic = 0.0
+            # the wall contacts' ledger terms, added to the pair loop's at the end
             e_elastic = 0.0
             e_damping = 0.0
             e_friction = 0.0
             e_plastic = 0.0
             e_gravity = 0.0
             e_stiffening = 0.0
-            if ledger is not None:
-                e_elastic = chunk_stats[c, C_ELASTIC]
-                e_damping = chunk_stats[c, C_DAMPING]
-                e_friction = chunk_stats[c, C_FRICTION]
-                e_plastic = chunk_stats[c, C_PLASTIC]
-                e_stiffening = chunk_stats[c, C_STIFFENING]
             for w in range(n_walls):
                 for q in range(4):
                     wall_acc[c, w, q] = 0.0
@@ -497,12 +492,12 @@ def advance_kernel(
             chunk_stats[c, C_MAX_SPEED] = max_v_sq
             chunk_stats[c, C_KINETIC] = kinetic
             if ledger is not None:
-                chunk_stats[c, C_ELASTIC] = e_elastic
-                chunk_stats[c, C_DAMPING] = e_damping
-                chunk_stats[c, C_FRICTION] = e_friction
-                chunk_stats[c, C_PLASTIC] = e_plastic
+                chunk_stats[c, C_ELASTIC] += e_elastic
+                chunk_stats[c, C_DAMPING] += e_damping
+                chunk_stats[c, C_FRICTION] += e_friction
+                chunk_stats[c, C_PLASTIC] += e_plastic
+                chunk_stats[c, C_STIFFENING] += e_stiffening
                 chunk_stats[c, C_GRAVITY] = e_gravity
-                chunk_stats[c, C_STIFFENING] = e_stiffening
 
         # ---- 3. walls: measured force, motion; samples; guards ----------------------------
         for w in range(n_walls):

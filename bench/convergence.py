@@ -1,26 +1,40 @@
 """Does a quicker run give the same shear points? Time step halved, stiffness scaled.
 
-    .venv/bin/python bench/convergence.py [--variants a,b] [--seeds 1,2] [--jobs 2] [--out reports/convergence]
+    .venv/bin/python bench/convergence.py [--variants a,b] [--seeds 1,2,3] [--jobs 2] [--out reports/convergence]
 
-The 8 % mc card in the stability bench's small cell (``bench/stability.py``: Ri 25, Ro 50 mm,
-16 mm fill, 50 mm/s, short stages), as a saved-preshear locus at 38.7 kPa, for each variant
-and seed (the seed draws the filling; seeds give the replica spread):
+The 8 % mc card at quick fidelity (``protocols/fidelity-quick.yaml``: the quick cell, 876
+spheres) through the shipped saved-preshear protocol (``protocols/saved-preshear.yaml``,
+five shear points) at 38.7 kPa, for each variant and seed (the seed draws the filling;
+seeds give the replica spread; the reference runs are quick-fidelity replicas of what
+``shearlab run`` does):
 
 * ``reference``: stiffness × 0.1 (quick fidelity's scaling), dt safety 0.5;
-* ``dt-half``: the same with dt safety 0.25 (issue 5: halving dt must move the shear points
-  less than the replica spread);
+* ``dt-half``, ``dt-quarter``: the same with dt safety 0.25 and 0.125 (issue 5: halving dt
+  must move the shear points less than the replica spread);
 * ``stiffness-1``, ``stiffness-0.01``: stiffness × 1 and × 0.01 (with k_adh scaled alike, which
   keeps the pull-off force of a contact at a given maximum force: ``shearlab.run.scaled_material``).
 
+The dt variants are *paired* with the reference: each seed's bed is filled once at the
+reference time step, and consolidation, preshear and the shear points then run from that same
+bed at every dt. A fill is a random packing; the paired difference removes the packing's part
+of the spread (a common-random-numbers comparison; the runs still part chaotically after the
+fill, which is the noise left). Stiffness variants change the packing itself and are filled
+anew. (A first version ran in the stability bench's 406-sphere cell, 2.5 diameters deep:
+there two runs from the same bed at dt and dt/2 gave shear points 3× apart in either
+direction, so that cell measures noise, not dt; its runs are kept in
+``reports/convergence/stability-cell/``.)
+
 Per variant: the shear points' mean and spread over the seeds, and the largest difference of
-each shear point's τ from the reference against the reference's spread. A run that stops (too
-soft for the load) is shown with its message. The last line is the verdict for dt.
+each shear point's τ from the reference against the reference's spread; for paired variants
+also the mean paired difference and its standard error. A run that stops (too soft for the
+load) is shown with its message. The last line is the verdict for dt.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import sys
 import time
 from dataclasses import replace
@@ -33,56 +47,120 @@ sys.path.insert(0, str(ROOT / "bench"))
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from shearlab.analysis import evaluate_test  # noqa: E402
+from shearlab.cell import build_cell  # noqa: E402
 from shearlab.errors import InputError, SimulationError  # noqa: E402
 from shearlab.material import Material  # noqa: E402
 from shearlab.protocol import YieldLocusTest  # noqa: E402
+from shearlab.run import _run_point, _timed_stage, scaled_material, shear_points_frame  # noqa: E402
 from shearlab.tasks import run_tasks  # noqa: E402
-from stability import CARD, CELL, FIDELITY, SIGMA_PRE_KPA, STAGES, _markdown  # noqa: E402
+from shearlab.fidelity import Fidelity  # noqa: E402
+from shearlab.protocol import load_protocol  # noqa: E402
+from stability import _markdown  # noqa: E402
+
+CARD = ROOT / "materials" / "copper-ore-8mc.yaml"
+PROTOCOL = ROOT / "protocols" / "saved-preshear.yaml"
+SIGMA_PRE_KPA = 38.7
+FIDELITY = Fidelity.load("quick")
+CELL = FIDELITY.cell
 
 VARIANTS = {
     "reference": {},
     "dt-half": {"dt_safety": 0.25},
+    "dt-quarter": {"dt_safety": 0.125},
     "stiffness-1": {"stiffness_scale": 1.0},
     "stiffness-0.01": {"stiffness_scale": 0.01},
 }
-FRACTIONS = (0.3, 0.5, 0.7)
+PAIRED = ("reference", "dt-half", "dt-quarter")  # share each seed's fill
+
+
+def _test(variant: str) -> YieldLocusTest:
+    return load_protocol(PROTOCOL, Material.from_yaml(CARD), sigma_pre_kpa=SIGMA_PRE_KPA)
+
+
+POINTS = len(_test("reference").shear_stresses_kpa)
+
+
+def _row(variant: str, seed: int, t0: float, stages: list, dt: float, steps: int) -> dict:
+    points = shear_points_frame(stages, variant)
+    shear = points[points.kind == "shear"].reset_index(drop=True)
+    pre = points[points.kind == "preshear"].iloc[0]
+    row = {"variant": variant, "seed": seed, **VARIANTS[variant], "outcome": "locus",
+           "wall_time_s": time.perf_counter() - t0, "dt_s": dt, "steps": steps,
+           "tau_pre_kpa": float(pre.tau_kpa),
+           **{f"tau_{k + 1}_kpa": float(t) for k, t in enumerate(shear.tau_kpa)},
+           **{f"sigma_{k + 1}_kpa": float(s) for k, s in enumerate(shear.sigma_kpa)}}
+    if (points.kind == "shear").sum() >= 2:
+        locus = evaluate_test(points[["locus", "kind", "sigma_kpa", "tau_kpa", "rho_b_kg_m3"]]).loci[0]
+        row.update(phi_lin_deg=locus.phi_lin_deg, phi_e_deg=locus.phi_e_deg, tau_c_kpa=locus.tau_c_kpa)
+    return row
+
+
+def run_paired(task: tuple[int, tuple[str, ...]]) -> list[dict]:
+    """One seed's fill at the reference dt, then the saved-preshear locus from that bed at the
+    dt of each paired variant (the same stages as ``YieldLocusTest.run``: its plan, and the
+    shear points through ``shearlab.run._run_point``)."""
+    seed, variants = task
+    material = scaled_material(Material.from_yaml(CARD), FIDELITY)
+    plan = _test("reference").plan()
+    t0 = time.perf_counter()
+    model = build_cell(CELL, material, seed=seed, dt_safety=FIDELITY.dt_safety,
+                       max_stress_pa=1.5 * SIGMA_PRE_KPA * 1e3,
+                       max_speed_m_s=max(FIDELITY.shear_velocity_mm_s, FIDELITY.servo_speed_mm_s) / 1e3)
+    fill = _timed_stage(model, "fill", plan[0][1], FIDELITY)
+    filled, fill_time, dt_ref = pickle.dumps(model), time.perf_counter() - t0, model.scene.dt
+    rows = []
+    for variant in variants:
+        fidelity = replace(FIDELITY, name=variant, **VARIANTS[variant])
+        t0 = time.perf_counter() - fill_time  # each variant is charged the shared fill
+        model = pickle.loads(filled)
+        model.scene.dt = dt_ref * fidelity.dt_safety / FIDELITY.dt_safety
+        try:
+            stages = [fill] + [_timed_stage(model, label, stage, fidelity) for label, stage in plan[1:3]]
+            saved = pickle.dumps(model)
+            for label, stage in plan[3:]:
+                if label.startswith("unload"):
+                    group = [(label, stage), (label.replace("unload", "shear"), dict(plan)[label.replace("unload", "shear")])]
+                    results, _ = pickle.loads(_run_point((saved, group, fidelity, model.scene.threads)))
+                    stages += results
+        except (InputError, SimulationError) as error:
+            rows.append({"variant": variant, "seed": seed, **VARIANTS[variant], "outcome": "stopped",
+                         "message": str(error).splitlines()[0], "wall_time_s": time.perf_counter() - t0})
+            continue
+        rows.append(_row(variant, seed, t0, stages, model.scene.dt, int(sum(s.steps for s in stages))))
+    return rows
 
 
 def run_one(task: tuple[str, int]) -> dict:
     variant, seed = task
     fidelity = replace(FIDELITY, name=variant, **VARIANTS[variant])
-    row = {"variant": variant, "seed": seed, **VARIANTS[variant]}
     t0 = time.perf_counter()
     try:
-        test = YieldLocusTest(sigma_pre_kpa=SIGMA_PRE_KPA, sigma_sh_fractions=FRACTIONS, mode="saved-preshear",
-                              stage_options=STAGES, name=f"convergence {variant}")
-        result = test.run(Material.from_yaml(CARD), CELL, fidelity, seed=seed)
+        result = _test(variant).run(Material.from_yaml(CARD), CELL, fidelity, seed=seed)
     except (InputError, SimulationError) as error:
-        row.update(outcome="stopped", message=str(error).splitlines()[0], wall_time_s=time.perf_counter() - t0)
-        return row
-    points = result.shear_points
-    shear = points[points.kind == "shear"].reset_index(drop=True)
-    pre = points[points.kind == "preshear"].iloc[0]
-    row.update(outcome="locus", wall_time_s=time.perf_counter() - t0, dt_s=result.facts["dt_s"],
-               steps=result.facts["steps"], tau_pre_kpa=float(pre.tau_kpa),
-               **{f"tau_{k + 1}_kpa": float(t) for k, t in enumerate(shear.tau_kpa)},
-               **{f"sigma_{k + 1}_kpa": float(s) for k, s in enumerate(shear.sigma_kpa)})
-    if result.locus is not None:
-        row.update(phi_lin_deg=result.locus.phi_lin_deg, phi_e_deg=result.locus.phi_e_deg,
-                   tau_c_kpa=result.locus.tau_c_kpa)
-    return row
+        return {"variant": variant, "seed": seed, **VARIANTS[variant], "outcome": "stopped",
+                "message": str(error).splitlines()[0], "wall_time_s": time.perf_counter() - t0}
+    return _row(variant, seed, t0, result.stages, result.facts["dt_s"], result.facts["steps"])
+
+
+def run_any(task) -> list[dict]:
+    """A paired task ``(seed, variants)`` or a single one ``(variant, seed)``."""
+    return run_paired(task) if isinstance(task[1], tuple) else [run_one(task)]
 
 
 def summary(runs: pd.DataFrame) -> pd.DataFrame:
     """Per variant: mean and spread (sample std over seeds) of each τ, and the largest
-    |mean τ - reference mean τ| over the points, in units of the reference spread."""
-    taus = ["tau_pre_kpa"] + [f"tau_{k + 1}_kpa" for k in range(len(FRACTIONS))]
+    |mean τ - reference mean τ| over the points, in units of the reference spread. Paired
+    variants also get, per point, the mean of (τ - τ_reference) over the seeds both finished
+    and its standard error (``paired_*``): their largest |mean| over the reference spread is
+    the dt verdict's figure."""
+    taus = ["tau_pre_kpa"] + [f"tau_{k + 1}_kpa" for k in range(POINTS)]
     ok = runs[runs.outcome == "locus"]
-    ref = ok[ok.variant == "reference"]
+    ref = ok[ok.variant == "reference"].set_index("seed")
     ref_mean = ref[taus].mean()
     ref_spread = ref[taus].std(ddof=1)
     rows = []
-    for variant in VARIANTS:
+    for variant in [v for v in VARIANTS if (runs.variant == v).any()]:
         group = ok[ok.variant == variant]
         row = {"variant": variant, "runs": int((runs.variant == variant).sum()), "loci": len(group),
                "wall_time_s": float(runs[runs.variant == variant].wall_time_s.mean())}
@@ -95,7 +173,15 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
             for name in ("phi_lin_deg", "phi_e_deg", "tau_c_kpa"):
                 if name in group:
                     row[name] = float(group[name].mean())
-        else:
+            if variant in PAIRED and variant != "reference":
+                both = group.set_index("seed")[taus].join(ref[taus], rsuffix="_ref", how="inner")
+                d = pd.DataFrame({t: both[t] - both[f"{t}_ref"] for t in taus})
+                row["pairs"] = len(d)
+                for t in taus:
+                    row[f"paired_{t}"] = float(d[t].mean())
+                    row[f"paired_{t}_se"] = float(d[t].std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan")
+                row["paired_max_over_ref_spread"] = float((d[taus[1:]].mean().abs() / ref_spread[taus[1:]]).max())
+        if (runs[runs.variant == variant].outcome == "stopped").any():
             row["message"] = "; ".join(sorted(set(runs[runs.variant == variant].message.dropna())))[:200]
         rows.append(row)
     return pd.DataFrame(rows)
@@ -115,20 +201,32 @@ def main() -> None:
     seeds = [int(s) for s in args.seeds.split(",")]
     runs_dir = args.out / "runs"  # one file per finished run: a rerun skips it
     runs_dir.mkdir(parents=True, exist_ok=True)
-    rows, todo = [], {}
-    for variant in variants:
-        for seed in seeds:
+    rows, single, paired = [], {}, {}
+    for seed in seeds:
+        for variant in variants:
             path = runs_dir / f"{variant}-seed{seed}.json"
             if path.exists():
                 rows.append(json.loads(path.read_text()))
+            elif variant in PAIRED:
+                paired.setdefault(seed, []).append(variant)
             else:
-                todo[(variant, seed)] = (variant, seed)
+                single[(variant, seed)] = (variant, seed)
+        if seed in paired and "reference" not in paired[seed]:
+            # the pairs share the reference's fill: it is rerun with them (the same seed gives
+            # the same run, so its stored file is rewritten with the same figures)
+            paired[seed].insert(0, "reference")
+            rows = [r for r in rows if not (r["variant"] == "reference" and r["seed"] == seed)]
+    tasks = {("paired", seed): (seed, tuple(v)) for seed, v in paired.items()}
+    tasks.update({key: value for key, value in single.items()})
     t0 = time.perf_counter()
-    for key, row in run_tasks(run_one, todo, jobs=args.jobs):
-        (runs_dir / f"{key[0]}-seed{key[1]}.json").write_text(json.dumps(row, indent=1, default=float))
-        rows.append(row)
-        print(f"{key[0]:15s} seed {key[1]}  {row['outcome']:7s} {row['wall_time_s']:7.1f} s  {row.get('message', '')[:100]}",
-              flush=True)
+
+    for _key, new_rows in run_tasks(run_any, tasks, jobs=args.jobs):
+        for row in new_rows:
+            path = runs_dir / f"{row['variant']}-seed{row['seed']}.json"
+            path.write_text(json.dumps(row, indent=1, default=float))
+            rows.append(row)
+            print(f"{row['variant']:15s} seed {row['seed']}  {row['outcome']:7s} {row['wall_time_s']:7.1f} s  "
+                  f"{row.get('message', '')[:100]}", flush=True)
     runs = pd.DataFrame(rows)
     runs.to_csv(args.out / "convergence_runs.csv", index=False)
     table = summary(runs)
@@ -136,10 +234,10 @@ def main() -> None:
     (args.out / "convergence.md").write_text(_markdown(table))
     print(table.to_string(index=False))
     dt = table[table.variant == "dt-half"]
-    if len(dt) and "max_diff_over_ref_spread" in dt and np.isfinite(dt.max_diff_over_ref_spread.iloc[0]):
-        ratio = float(dt.max_diff_over_ref_spread.iloc[0])
-        print(f"convergence: halving dt moves the shear points by at most {ratio:.2f} reference spreads "
-              f"({'inside' if ratio < 1 else 'outside'} the replica spread); "
+    if len(dt) and "paired_max_over_ref_spread" in dt and np.isfinite(dt.paired_max_over_ref_spread.iloc[0]):
+        ratio = float(dt.paired_max_over_ref_spread.iloc[0])
+        print(f"convergence: halving dt moves the shear points (paired, {int(dt.pairs.iloc[0])} seeds) by at most "
+              f"{ratio:.2f} reference spreads ({'inside' if ratio < 1 else 'outside'} the replica spread); "
               f"{time.perf_counter() - t0:.0f} s in this call")
 
 

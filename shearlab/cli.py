@@ -21,6 +21,7 @@ def _main() -> None:
     """shearlab: a virtual Schulze ring shear laboratory for cohesive bulk solids."""
 
 
+from shearlab.calibrate_cli import calibrate_command  # noqa: E402
 from shearlab.material_cli import validate_command  # noqa: E402
 from shearlab.report.cli_evaluate import evaluate_command  # noqa: E402
 from shearlab.run_cli import run_command  # noqa: E402
@@ -30,3 +31,4 @@ app.command("run")(run_command)
 app.command("validate")(validate_command)
 app.command("evaluate")(evaluate_command)
 app.command("study")(study_command)
+app.command("calibrate")(calibrate_command)

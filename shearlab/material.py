@@ -540,6 +540,9 @@ class Material:
     wall_youngs_modulus: float | None = None  # Pa
     wall_poisson_ratio: float | None = None
     reference: ReferenceResults | None = None
+    # provenance written by ``shearlab calibrate`` (target, tolerance, fidelity, residual,
+    # evaluations); kept and written back, never used by the simulation
+    calibration: dict | None = field(default=None, compare=False, repr=False)
     card_path: str = field(default="<material>", compare=False, repr=False)
 
     # -- construction ----------------------------------------------------------------------------
@@ -953,6 +956,10 @@ class _CardParser:
         kind = self.value(size, _SPEC_BY_PATH[f"{_SIZE}.kind"])
         walls = self.section(data, "walls")
         reference = self.section(data, "reference", required=False)
+        calibration = data.get("calibration")
+        if calibration is not None and not isinstance(calibration, dict):
+            raise self.fail("calibration", _fmt(calibration), "not a mapping",
+                            "a mapping of provenance (written by shearlab calibrate)")
 
         def specs_of(section: str) -> tuple[list[KeySpec], dict[str, KeySpec]]:
             inside, other = [], {}
@@ -966,7 +973,8 @@ class _CardParser:
             return inside, other
 
         values: dict[str, Any] = {}
-        for path, section_data, subsections in (("", data, ("particles", "contact", "walls", "reference")),
+        for path, section_data, subsections in (("", data, ("particles", "contact", "walls", "reference",
+                                                             "calibration")),
                                                 ("particles", particles, ("size_distribution",)),
                                                 ("contact", contact, ()),
                                                 ("walls", walls, ())):
@@ -988,7 +996,7 @@ class _CardParser:
             if spec.attribute in values and values[spec.attribute] is None and spec.default is not None \
                     and spec.section in _MATERIAL_SECTIONS:
                 values[spec.attribute] = spec.default
-        return Material(card_path=self.source, **values)
+        return Material(card_path=self.source, calibration=calibration, **values)
 
 
 _UNIT_SUFFIXES = ("_kg_m3", "_gpa", "_mm", "_n_per_m_pow_n", "_n_per_m", "_kpa", "_deg", "_s", "_percent")
@@ -1033,4 +1041,6 @@ def _card_dict(material: Material) -> dict:
             put(spec, getattr(material, spec.attribute))
     if material.reference is not None:
         card.setdefault("reference", {})
+    if material.calibration is not None:
+        card["calibration"] = material.calibration
     return card

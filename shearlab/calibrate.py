@@ -1,0 +1,552 @@
+"""Calibration: the card parameters (k_adh, μr, μs) that reproduce a laboratory yield locus.
+
+The seed found k_adh "iteratively" until the simulated internal friction angle matched the
+Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does that search:
+
+* **Target** (:class:`CalibrationTarget`): outputs of a locus at a consolidation stress σpre:
+  any of φlin, φe (degrees) and τc (kPa). From a laboratory CSV in the ``shearlab evaluate``
+  format (evaluated the same way as a simulated locus; the locus whose σpre is nearest the
+  test's) or given as values.
+* **Residuals**: ``r = (simulated - target) / tolerance`` per matched output, with the
+  tolerances of ``shearlab study`` (1° on angles, 10 % of the target on τc). The search stops
+  as soon as every ``|r| <= 1``.
+* **Search** (in a unit coordinate ``u`` per parameter: the logarithm of k_adh, linear for
+  the frictions, between its bounds): one parameter and one output is a root search, a
+  secant step from the card's value, then regula falsi (Illinois) once the root is bracketed,
+  as a bisection would but in fewer runs on a smooth response; otherwise Nelder–Mead
+  (scipy) on the sum of squared residuals. Every evaluation is a full run of the test at the
+  fidelity with the *same* seed: the same particle sizes and insertion positions, which
+  removes part of the replica noise from the comparison of two runs (common random numbers;
+  DEM is chaotic, so the packings still part as the parameters change, and the rest of the
+  noise remains: see below).
+* **Noise, honestly**: the search's seed is one replica. At the final point ``replicas``
+  more seeds are run; the calibrated outputs are reported as the replica mean and spread,
+  and each parameter's uncertainty is the output spread divided by the output's slope
+  against the parameter (least squares over the evaluations nearest the optimum). A target
+  within the replica spread but outside the tolerance is reported as such.
+
+Outputs in ``out``: ``evaluations.csv`` (every run: parameters, outputs, residuals, wall
+time; a restarted calibration reuses finished runs and resumes an interrupted one from its
+checkpoint), ``runs/<k>/`` (each run's folder and report), ``calibrated.yaml`` (the card with
+the calibrated parameters and a ``calibration`` section: target, tolerances, fidelity,
+residuals, uncertainty), ``calibration.json`` and ``comparison.pdf``/``.png`` (the calibrated
+locus beside the target).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from shearlab.errors import InputError
+from shearlab.fidelity import Fidelity
+from shearlab.material import Material
+from shearlab.protocol import YieldLocusTest
+
+# name: (Material attribute, card key, coordinate, default bounds in card units or None to
+# derive them from the card's value)
+PARAMETERS = {
+    "k_adh": ("k_adh", "contact.k_adh_n_per_m_pow_n", "log", None),
+    "mu_r": ("mu_r", "contact.rolling_friction", "linear", (0.0, 1.0)),
+    "mu_s": ("mu_s", "contact.static_friction", "linear", (0.05, 1.5)),
+}
+K_ADH_RANGE = 10.0  # default k_adh bounds: card value / 10 … × 10
+OUTPUTS = {"phi_lin_deg": "φlin [°]", "phi_e_deg": "φe [°]", "tau_c_kpa": "τc [kPa]"}
+
+
+@dataclass(frozen=True)
+class CalibrationTarget:
+    """What the calibrated locus must reproduce: ``values`` of some of :data:`OUTPUTS` at
+    ``sigma_pre_kpa``; ``points`` the laboratory locus when it came from a CSV."""
+
+    sigma_pre_kpa: float
+    values: dict
+    source: str
+    points: pd.DataFrame | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        if not self.values:
+            raise InputError(f"{self.source}: no target outputs: allowed any of {', '.join(OUTPUTS)}")
+        for name, value in self.values.items():
+            if name not in OUTPUTS:
+                raise InputError(f"{self.source}: target {name!r}: unknown output; allowed {', '.join(OUTPUTS)}")
+            low, high = (0.0, 90.0) if name.endswith("_deg") else (0.0, 1e4)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and low <= value < high):
+                raise InputError(f"{self.source}: target {name} = {value!r}: allowed {low:g} … {high:g}")
+        if not (self.sigma_pre_kpa > 0 and math.isfinite(self.sigma_pre_kpa)):
+            raise InputError(f"{self.source}: target sigma_pre_kpa = {self.sigma_pre_kpa!r}: allowed > 0")
+
+    @classmethod
+    def parse(cls, text: str, sigma_pre_kpa: float | None, match: list[str] | None = None) -> CalibrationTarget:
+        """``text``: a CSV path (``shearlab evaluate`` format) or ``name=value,...`` with
+        names of :data:`OUTPUTS` (and optionally ``sigma_pre_kpa``)."""
+        if "=" not in text:
+            return cls.from_csv(text, sigma_pre_kpa, match)
+        values: dict = {}
+        for item in text.split(","):
+            name, _, value = item.partition("=")
+            name = name.strip()
+            try:
+                values[name] = float(value)
+            except ValueError:
+                raise InputError(f"--target {text!r}: {name} = {value.strip()!r}: allowed a number") from None
+        pre = values.pop("sigma_pre_kpa", sigma_pre_kpa)
+        if pre is None:
+            raise InputError(f"--target {text!r}: no consolidation stress: allowed sigma_pre_kpa=… in the "
+                             f"target or --sigma-pre-kpa")
+        if match:
+            values = {k: v for k, v in values.items() if k in match}
+        return cls(float(pre), values, "--target")
+
+    @classmethod
+    def from_csv(cls, path: str | Path, sigma_pre_kpa: float | None = None,
+                 match: list[str] | None = None) -> CalibrationTarget:
+        """Evaluate a laboratory CSV; the locus nearest ``sigma_pre_kpa`` (or its only one)."""
+        from shearlab.analysis import evaluate_test
+
+        path = Path(path)
+        if not path.exists():
+            raise InputError(f"--target {path}: file not found: allowed a CSV in the shearlab evaluate "
+                             f"format or name=value pairs ({', '.join(OUTPUTS)})")
+        evaluation = evaluate_test(path)
+        loci = evaluation.loci
+        if sigma_pre_kpa is None and len(loci) > 1:
+            raise InputError(f"{path}: {len(loci)} loci: allowed one, or choose with --sigma-pre-kpa")
+        locus = loci[0] if sigma_pre_kpa is None else min(loci, key=lambda l: abs(l.sigma_pre_kpa - sigma_pre_kpa))
+        names = match or list(OUTPUTS)
+        unknown = [n for n in names if n not in OUTPUTS]
+        if unknown:
+            raise InputError(f"--match {unknown[0]}: unknown output; allowed {', '.join(OUTPUTS)}")
+        values = {n: float(getattr(locus, n)) for n in names}
+        data = locus.data
+        points = pd.DataFrame({"kind": ["preshear"] + ["shear"] * len(data.sigma_sh_kpa),
+                               "sigma_kpa": [data.sigma_pre_kpa, *data.sigma_sh_kpa],
+                               "tau_kpa": [data.tau_pre_kpa, *data.tau_sh_kpa]})
+        return cls(float(locus.sigma_pre_kpa), values, f"{path} (locus {locus.label})", points)
+
+    def tolerance(self, name: str, angle_deg: float, relative: float) -> float:
+        return angle_deg if name.endswith("_deg") else max(relative * abs(self.values[name]), 1e-3)
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A searched card parameter, its bounds (SI) and its unit coordinate ``u`` in [0, 1]."""
+
+    name: str
+    low: float
+    high: float
+
+    @property
+    def log(self) -> bool:
+        return PARAMETERS[self.name][2] == "log"
+
+    def value(self, u: float) -> float:
+        u = min(1.0, max(0.0, u))
+        if self.log:
+            return math.exp(math.log(self.low) + u * (math.log(self.high) - math.log(self.low)))
+        return self.low + u * (self.high - self.low)
+
+    def coordinate(self, value: float) -> float:
+        if self.log:
+            return (math.log(value) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
+        return (value - self.low) / (self.high - self.low)
+
+
+def parameters_for(material: Material, names: list[str], bounds: dict | None = None) -> list[Parameter]:
+    """The searched parameters with their bounds (``bounds``: name → (low, high), SI)."""
+    bounds = bounds or {}
+    out = []
+    for name in names:
+        if name not in PARAMETERS:
+            raise InputError(f"--parameters {name}: unknown; allowed {', '.join(PARAMETERS)}")
+        attribute, key, _, default = PARAMETERS[name]
+        if name == "k_adh" and material.law != "mepa":
+            raise InputError(f"{material.card_path}: contact.law = {material.law}: k_adh is calibrated only "
+                             f"for the mepa law")
+        if name in bounds:
+            low, high = bounds[name]
+        elif default is not None:
+            low, high = default
+        else:
+            current = getattr(material, attribute) or 0.0
+            if current <= 0.0:
+                raise InputError(f"{material.card_path}: {key} = {current:g}: no default search range from 0; "
+                                 f"allowed: give --bounds {name}=LOW:HIGH")
+            low, high = current / K_ADH_RANGE, current * K_ADH_RANGE
+        if not (math.isfinite(low) and math.isfinite(high) and 0.0 <= low < high) or (
+                PARAMETERS[name][2] == "log" and low <= 0.0):
+            raise InputError(f"--bounds {name}={low:g}:{high:g}: allowed 0 {'<' if PARAMETERS[name][2] == 'log' else '<='} "
+                             f"LOW < HIGH, finite")
+        out.append(Parameter(name, float(low), float(high)))
+    if len({p.name for p in out}) != len(out) or not out:
+        raise InputError(f"--parameters {','.join(names)}: allowed one or more distinct of {', '.join(PARAMETERS)}")
+    return out
+
+
+def parse_bounds(text: str | None) -> dict:
+    """``k_adh=1e8:1e9,mu_r=0:0.6`` → {name: (low, high)} (card units = SI for these)."""
+    if not text:
+        return {}
+    out = {}
+    for item in text.split(","):
+        name, _, span = item.partition("=")
+        low, _, high = span.partition(":")
+        try:
+            out[name.strip()] = (float(low), float(high))
+        except ValueError:
+            raise InputError(f"--bounds {item!r}: allowed NAME=LOW:HIGH with numbers") from None
+    return out
+
+
+@dataclass
+class CalibrationResult:
+    material: Material  # the calibrated card
+    parameters: dict  # name → calibrated value (SI)
+    uncertainty: dict  # name → one standard deviation (SI) or None
+    evaluations: pd.DataFrame
+    replicas: pd.DataFrame
+    target: CalibrationTarget
+    converged: bool
+    message: str
+    facts: dict
+    out: Path | None = None
+
+
+def _residuals(outputs: dict, target: CalibrationTarget, angle_deg: float, relative: float) -> dict:
+    return {n: (outputs[n] - v) / target.tolerance(n, angle_deg, relative) for n, v in target.values.items()}
+
+
+def _key(values: dict) -> str:
+    return json.dumps({k: float(f"{v:.9g}") for k, v in sorted(values.items())})
+
+
+def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, relative: float) -> None:
+    if not (1 <= max_evaluations <= 200):
+        raise InputError(f"--max-evaluations = {max_evaluations}: allowed 1 … 200")
+    if not (0 <= replicas <= 20):
+        raise InputError(f"--replicas = {replicas}: allowed 0 … 20")
+    if not (0.0 < angle_deg <= 45.0):
+        raise InputError(f"--tolerance-deg = {angle_deg}: allowed (0, 45] degrees")
+    if not (0.0 < relative <= 10.0):
+        raise InputError(f"--tolerance-rel = {relative}: allowed (0, 10] (a fraction)")
+
+
+def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarget, parameters: list[Parameter],
+              fidelity: Fidelity, *, out: str | Path, angle_deg: float = 1.0, relative: float = 0.10,
+              max_evaluations: int = 10, replicas: int = 2, seed: int = 1, jobs: int = 1,
+              progress=None) -> CalibrationResult:
+    """Search ``parameters`` until the test's locus reproduces ``target`` (module docstring)."""
+    from shearlab.run import run_test
+
+    if not isinstance(test, YieldLocusTest):
+        raise InputError(f"{getattr(test, 'source', 'protocol')}: a flow-function protocol: allowed a yield-locus "
+                         f"protocol (one consolidation stress) for calibration")
+    check_search_options(max_evaluations, replicas, angle_deg, relative)
+    if abs(test.sigma_pre_kpa - target.sigma_pre_kpa) > 1e-6 * target.sigma_pre_kpa:
+        test = _with_sigma_pre(test, target.sigma_pre_kpa)
+    out = Path(out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    log_path = out / "evaluations.csv"
+    done = pd.read_csv(log_path) if log_path.exists() else pd.DataFrame()
+    cache = {row["key"]: row for row in done.to_dict("records")} if len(done) else {}
+    rows: list[dict] = []
+    t_start = time.perf_counter()
+
+    def evaluate(values: dict, run_seed: int, role: str) -> dict:
+        key = _key({**values, "seed": run_seed})
+        if key in cache:
+            row = dict(cache[key], role=role)
+        else:
+            index = len(cache)
+            folder = out / "runs" / f"{index:02d}-seed{run_seed}"
+            trial = material.with_(**{PARAMETERS[n][0]: v for n, v in values.items()})
+            resume = (folder / "checkpoint.pkl").exists()
+            t0 = time.perf_counter()
+            result = run_test(test, trial, fidelity=fidelity, out=folder, seed=run_seed, jobs=jobs, resume=resume)
+            locus = result.locus
+            if locus is None:
+                raise InputError(f"run {folder}: no yield locus could be evaluated ({result.facts.get('note')}); "
+                                 f"allowed: a protocol with at least 3 shear points")
+            row = {"key": key, "index": index, "role": role, "seed": run_seed, "folder": str(folder.relative_to(out)),
+                   **values, **{n: float(getattr(locus, n)) for n in OUTPUTS},
+                   "wall_time_s": result.facts["wall_time_s"], "task_time_s": time.perf_counter() - t0}
+            row.update({f"r_{n}": r for n, r in _residuals(row, target, angle_deg, relative).items()})
+            cache[key] = row
+            pd.DataFrame(list(cache.values())).to_csv(log_path, index=False)
+        rows.append(row)
+        if progress is not None:
+            progress(row)
+        return row
+
+    def within(row: dict) -> bool:
+        return all(abs(row[f"r_{n}"]) <= 1.0 for n in target.values)
+
+    def cost(row: dict) -> float:
+        return float(sum(row[f"r_{n}"] ** 2 for n in target.values))
+
+    start = {}
+    for p in parameters:
+        current = getattr(material, PARAMETERS[p.name][0]) or p.low
+        start[p.name] = min(1.0, max(0.0, p.coordinate(max(current, p.low))))
+    values_of = lambda u: {p.name: p.value(x) for p, x in zip(parameters, u)}
+    message = ""
+    if len(parameters) == 1 and len(target.values) == 1:
+        best, message = _root_search(evaluate, within, values_of, start[parameters[0].name], target,
+                                     max_evaluations, seed)
+    else:
+        best, message = _simplex_search(evaluate, within, cost, values_of,
+                                        [start[p.name] for p in parameters], max_evaluations, seed)
+    converged = within(best)
+    final = {p.name: best[p.name] for p in parameters}
+    replica_rows = [best] + [evaluate(final, seed + k, "replica") for k in range(1, replicas + 1)]
+    reps = pd.DataFrame(replica_rows)
+    spread = {n: float(reps[n].std(ddof=1)) if len(reps) > 1 else float("nan") for n in OUTPUTS}
+    uncertainty = _parameter_uncertainty(pd.DataFrame([r for r in rows if r["seed"] == seed]), parameters,
+                                         final, target, spread)
+    mean = {n: float(reps[n].mean()) for n in OUTPUTS}
+    replica_residuals = _residuals(mean, target, angle_deg, relative)
+    if converged and any(abs(r) > 1.0 for r in replica_residuals.values()):
+        message += ("; the replica mean is outside the tolerance (the search's seed met it): the "
+                    "tolerance is below the replica noise at this fidelity")
+    calibrated = material.with_(**{PARAMETERS[n][0]: v for n, v in final.items()})
+    facts = {
+        "target": {"source": target.source, "sigma_pre_kpa": target.sigma_pre_kpa, **target.values},
+        "tolerances": {"angle_deg": angle_deg, "relative": relative},
+        "fidelity": fidelity.name, "fidelity_knobs": fidelity.to_dict(), "test": test.name,
+        "parameters": {n: {"value": v, "card_key": PARAMETERS[n][1], "uncertainty": uncertainty[n],
+                           "bounds": [p.low, p.high]}
+                       for p in parameters for n, v in final.items() if n == p.name},
+        "converged": converged, "message": message, "search_seed": seed,
+        "evaluations": len({r["key"] for r in rows if r["role"] != "replica"}),
+        "residuals_search_seed": {n: best[f"r_{n}"] for n in target.values},
+        "replicas": {n: {"mean": mean[n], "spread": spread[n]} for n in OUTPUTS},
+        "residuals_replica_mean": replica_residuals,
+        "wall_time_s": float(sum(r["wall_time_s"] for r in {r["key"]: r for r in rows}.values())),
+        "session_time_s": time.perf_counter() - t_start,
+    }
+    calibrated = calibrated.with_(calibration=_provenance(facts, material))
+    result = CalibrationResult(calibrated, final, uncertainty, pd.DataFrame(rows), reps, target, converged,
+                               message, facts, out)
+    _write(result)
+    return result
+
+
+def _with_sigma_pre(test: YieldLocusTest, sigma_pre_kpa: float) -> YieldLocusTest:
+    from dataclasses import replace
+
+    return replace(test, sigma_pre_kpa=sigma_pre_kpa, sigma_sh_kpa=None)
+
+
+def _root_search(evaluate, within, values_of, u0: float, target: CalibrationTarget, max_evaluations: int,
+                 seed: int) -> tuple[dict, str]:
+    """One parameter, one output: secant steps from the start (clipped to the bounds), regula
+    falsi with the Illinois weighting once the root is bracketed; at most ``max_evaluations``
+    runs. Returns the best run and a note."""
+    name = next(iter(target.values))
+    residual = lambda row: row[f"r_{name}"]
+    first = evaluate(values_of([u0]), seed, "search")
+    history = [first]
+    if within(first) or max_evaluations < 2:
+        return first, "the card's value meets the target" if within(first) else "one run only (--max-evaluations)"
+    ua, fa = u0, residual(first)
+    ub = ua + (0.25 if ua <= 0.75 else -0.25)  # a quarter of the range towards the side with room
+    second = evaluate(values_of([ub]), seed, "search")
+    history.append(second)
+    fb = residual(second)
+    while not within(history[-1]) and len(history) < max_evaluations:
+        if fb == fa:
+            break
+        bracketed = fa * fb < 0.0
+        u_new = ub - fb * (ub - ua) / (fb - fa)
+        if not bracketed:
+            u_new = min(1.0, max(0.0, u_new))
+            if u_new in (ua, ub):
+                best = min(history, key=lambda row: abs(residual(row)))
+                return best, (f"the target {name} = {target.values[name]:g} is out of reach within the "
+                              f"bounds (the run nearest to it is at a bound; widen --bounds)")
+        run = evaluate(values_of([u_new]), seed, "search")
+        history.append(run)
+        fc = residual(run)
+        if bracketed:
+            if fc * fb < 0.0:
+                ua, fa = ub, fb
+            else:
+                fa *= 0.5  # Illinois: the end that stays loses half its weight
+            ub, fb = u_new, fc
+        else:
+            ua, fa, ub, fb = ub, fb, u_new, fc
+    best = min(history, key=lambda row: abs(residual(row)))
+    if within(best):
+        return best, ""
+    if fb == fa:
+        return best, f"{name} does not change with the parameter between the last two runs"
+    return best, f"not within tolerance after {len(history)} runs (--max-evaluations)"
+
+
+def _simplex_search(evaluate, within, cost, values_of, u0: list[float], max_evaluations: int,
+                    seed: int) -> tuple[dict, str]:
+    """Several outputs or parameters: Nelder–Mead on the sum of squared residuals in the
+    unit coordinates, stopped at the first run within tolerance or after ``max_evaluations``."""
+    from scipy.optimize import minimize
+
+    history: list[dict] = []
+
+    class Reached(Exception):
+        pass
+
+    def objective(u):
+        if len(history) >= max_evaluations:
+            raise Reached
+        row = evaluate(values_of(list(np.clip(u, 0.0, 1.0))), seed, "search")
+        history.append(row)
+        if within(row):
+            raise Reached
+        return cost(row)
+
+    step = [0.2 if x <= 0.8 else -0.2 for x in u0]
+    simplex = np.array([u0] + [np.array(u0) + np.eye(len(u0))[k] * step[k] for k in range(len(u0))])
+    try:
+        minimize(objective, np.array(u0), method="Nelder-Mead", bounds=[(0.0, 1.0)] * len(u0),
+                 options={"initial_simplex": simplex, "maxfev": max_evaluations, "xatol": 1e-3, "fatol": 1e-3})
+    except Reached:
+        pass
+    best = min(history, key=cost)
+    return best, "" if within(best) else f"not within tolerance after {len(history)} runs (--max-evaluations)"
+
+
+def _parameter_uncertainty(search: pd.DataFrame, parameters: list[Parameter], final: dict,
+                           target: CalibrationTarget, spread: dict) -> dict:
+    """One standard deviation per parameter: the replica spread of the matched outputs
+    propagated through their slopes against the parameters (a weighted least-squares fit of
+    the search's runs nearest the optimum). None where the runs cannot tell (too few, or a
+    flat response: no output moves by more than its replica spread across the bounds)."""
+    names = list(target.values)
+    d = len(parameters)
+    if len(search) < d + 1 or not all(np.isfinite(spread[n]) and spread[n] > 0 for n in names):
+        return {p.name: None for p in parameters}
+    u = np.column_stack([[p.coordinate(v) for v in search[p.name]] for p in parameters])
+    u_best = np.array([p.coordinate(final[p.name]) for p in parameters])
+    near = np.argsort(np.linalg.norm(u - u_best, axis=1))[: max(d + 2, 3)]
+    design = np.column_stack([np.ones(len(near)), u[near] - u_best])
+    jacobian = []
+    for n in names:
+        coef, *_ = np.linalg.lstsq(design, search[n].to_numpy()[near], rcond=None)
+        jacobian.append(coef[1:] / spread[n])
+    jacobian = np.array(jacobian)  # output change over the whole bound range, in replica spreads
+    if np.any(np.abs(jacobian).max(axis=0) < 1.0):
+        # across all its bounds the parameter moves no output by more than the noise
+        return {p.name: None for p in parameters}
+    information = jacobian.T @ jacobian
+    if np.linalg.cond(information) > 1e12:
+        return {p.name: None for p in parameters}
+    cov_u = np.linalg.inv(information)
+    out = {}
+    for k, p in enumerate(parameters):
+        su = math.sqrt(max(cov_u[k, k], 0.0))
+        v = final[p.name]
+        # the spread in parameter units at the optimum: d value / d u times σ_u
+        dv_du = v * (math.log(p.high) - math.log(p.low)) if p.log else (p.high - p.low)
+        out[p.name] = su * dv_du
+    return out
+
+
+def _provenance(facts: dict, material: Material) -> dict:
+    return {
+        "by": "shearlab calibrate",
+        "from_card": material.card_path,
+        "target": facts["target"],
+        "tolerances": facts["tolerances"],
+        "fidelity": facts["fidelity"],
+        "converged": facts["converged"],
+        "residuals_search_seed": {k: round(v, 4) for k, v in facts["residuals_search_seed"].items()},
+        "residuals_replica_mean": {k: round(v, 4) for k, v in facts["residuals_replica_mean"].items()},
+        "parameters": {n: {"value": float(f"{p['value']:.6g}"),
+                           "uncertainty": None if p["uncertainty"] is None else float(f"{p['uncertainty']:.3g}"),
+                           "card_key": p["card_key"]} for n, p in facts["parameters"].items()},
+        "evaluations": facts["evaluations"],
+        "wall_time_s": round(facts["wall_time_s"], 1),
+        "note": facts["message"],
+    }
+
+
+def _write(result: CalibrationResult) -> None:
+    import yaml
+
+    out = result.out
+    (out / "calibration.json").write_text(json.dumps(result.facts, indent=1, default=float))
+    card = result.material.to_dict()
+    card["name"] = f"{card['name']}-calibrated"
+    header = (f"# Calibrated by shearlab calibrate from {result.material.card_path} against "
+              f"{result.target.source} at {result.facts['fidelity']} fidelity.\n"
+              f"# The calibration section is provenance; the simulation does not read it.\n")
+    text = yaml.safe_dump(card, sort_keys=False, allow_unicode=True)
+    (out / "calibrated.yaml").write_text(header + text)
+    _plot(result, out)
+
+
+def _plot(result: CalibrationResult, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from shearlab.analysis import evaluate_test
+
+    best = result.replicas.iloc[0]
+    points = pd.read_csv(out / best["folder"] / "points.csv")
+    locus = evaluate_test(points[["locus", "kind", "sigma_kpa", "tau_kpa", "rho_b_kg_m3"]]).loci[0]
+    fig, (ax, tab) = plt.subplots(1, 2, figsize=(11, 4.8), gridspec_kw={"width_ratios": [1.3, 1]})
+    sigma = np.linspace(0, 1.1 * result.target.sigma_pre_kpa, 50)
+    shear = points[points.kind == "shear"]
+    pre = points[points.kind == "preshear"]
+    ax.plot(shear.sigma_kpa, shear.tau_kpa, "o", color="C0", label="calibrated: shear points")
+    ax.plot(pre.sigma_kpa, pre.tau_kpa, "s", color="C0", mfc="none", label="calibrated: preshear")
+    ax.plot(sigma, locus.tau_c_kpa + locus.slope * sigma, "-", color="C0")
+    t = result.target
+    if t.points is not None:
+        tp = t.points
+        ax.plot(tp[tp.kind == "shear"].sigma_kpa, tp[tp.kind == "shear"].tau_kpa, "^", color="C3",
+                label="target: shear points")
+        ax.plot(tp[tp.kind == "preshear"].sigma_kpa, tp[tp.kind == "preshear"].tau_kpa, "D", color="C3",
+                mfc="none", label="target: preshear")
+    if "phi_lin_deg" in t.values:
+        c = t.values.get("tau_c_kpa", locus.tau_c_kpa)
+        ax.plot(sigma, c + math.tan(math.radians(t.values["phi_lin_deg"])) * sigma, "--", color="C3",
+                label=f"target φlin {t.values['phi_lin_deg']:g}°" + ("" if "tau_c_kpa" in t.values
+                                                                   else " (through the calibrated τc)"))
+    ax.set_xlabel("normal stress σ [kPa]")
+    ax.set_ylabel("shear stress τ [kPa]")
+    ax.set_xlim(0, None)
+    ax.set_ylim(0, None)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title(f"{result.material.name} at σpre {t.sigma_pre_kpa:g} kPa")
+    rows = [["output", "target", "calibrated (search seed)", "replica mean ± spread"]]
+    for n, label in OUTPUTS.items():
+        rep = result.facts["replicas"][n]
+        rows.append([label, f"{t.values[n]:.2f}" if n in t.values else "–", f"{best[n]:.2f}",
+                     f"{rep['mean']:.2f} ± {rep['spread']:.2f}" if np.isfinite(rep["spread"]) else f"{rep['mean']:.2f}"])
+    for n, v in result.parameters.items():
+        u = result.uncertainty[n]
+        rows.append([n, "–", f"{v:.4g}", "–" if u is None else f"± {u:.2g}"])
+    rows.append(["runs / wall time", "", f"{result.facts['evaluations']} + {len(result.replicas) - 1} replicas",
+                 f"{result.facts['wall_time_s']:.0f} s"])
+    tab.axis("off")
+    table = tab.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="left")
+    table.auto_set_font_size(False)
+    table.set_fontsize(8)
+    table.scale(1, 1.4)
+    status = "converged" if result.converged else "NOT converged"
+    tab.set_title(f"{status}, fidelity {result.facts['fidelity']}\n{result.message}"[:160], fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "comparison.png", dpi=120)
+    with PdfPages(out / "comparison.pdf") as pdf:
+        pdf.savefig(fig)
+    plt.close(fig)

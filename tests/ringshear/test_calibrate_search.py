@@ -1,0 +1,164 @@
+"""The calibration's search, target and uncertainty logic on synthetic responses (no DEM):
+each a known function of the parameters, so the answer is known exactly."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from shearlab.calibrate import (
+    CalibrationTarget,
+    Parameter,
+    _parameter_uncertainty,
+    _residuals,
+    _root_search,
+    _simplex_search,
+    parameters_for,
+    parse_bounds,
+)
+from shearlab.errors import InputError
+
+
+def _fake(response, target, tol=1.0):
+    """An ``evaluate`` whose output ``name`` is ``response(u)``; counts its calls."""
+    calls = []
+
+    def evaluate(values, seed, role):
+        u = values["u"]
+        outputs = response(u)
+        row = {"u": u, **outputs, "role": role, "seed": seed}
+        row.update({f"r_{n}": (outputs[n] - v) / tol for n, v in target.values.items()})
+        calls.append(row)
+        return row
+
+    def within(row):
+        return all(abs(row[f"r_{n}"]) <= 1.0 for n in target.values)
+
+    return evaluate, within, calls
+
+
+def test_root_search_finds_a_monotone_root_in_few_runs():
+    target = CalibrationTarget(10.0, {"phi_lin_deg": 40.0}, "synthetic")
+    # φ rises with u, steeply and nonlinearly: 30° at u = 0, 70° at u = 1; root at u ≈ 0.423
+    evaluate, within, calls = _fake(lambda u: {"phi_lin_deg": 30.0 + 40.0 * u**1.5}, target, tol=0.1)
+    best, note = _root_search(evaluate, within, lambda u: {"u": u[0]}, 0.9, target, 12, seed=1)
+    assert note == ""
+    assert abs(best["phi_lin_deg"] - 40.0) <= 0.1
+    assert abs(best["u"] - (0.25) ** (2 / 3)) < 0.01
+    assert len(calls) <= 7
+
+
+def test_root_search_says_when_the_target_is_out_of_reach():
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 50.0}, "synthetic")
+    evaluate, within, calls = _fake(lambda u: {"tau_c_kpa": 1.0 + 5.0 * u}, target)
+    best, note = _root_search(evaluate, within, lambda u: {"u": u[0]}, 0.5, target, 10, seed=1)
+    assert "out of reach" in note
+    assert best["u"] == 1.0  # the nearest run is at the bound that comes closest
+    assert len(calls) <= 4
+
+
+def test_root_search_stops_at_the_evaluation_limit():
+    target = CalibrationTarget(10.0, {"phi_e_deg": 45.0}, "synthetic")
+    evaluate, within, calls = _fake(lambda u: {"phi_e_deg": 30.0 + 30.0 * u**3}, target, tol=1e-6)
+    _, note = _root_search(evaluate, within, lambda u: {"u": u[0]}, 0.0, target, 3, seed=1)
+    assert len(calls) == 3 and "after 3 runs" in note
+
+
+def test_simplex_search_meets_two_outputs_with_two_parameters():
+    calls = []
+
+    def evaluate(values, seed, role):
+        a, b = values["a"], values["b"]
+        row = {"a": a, "b": b, "phi_lin_deg": 30.0 + 20.0 * a + 2.0 * b, "tau_c_kpa": 1.0 + 8.0 * b}
+        row.update({"r_phi_lin_deg": (row["phi_lin_deg"] - 40.0) / 1.0,
+                    "r_tau_c_kpa": (row["tau_c_kpa"] - 5.0) / 0.5})
+        calls.append(row)
+        return row
+
+    def within(row):
+        return abs(row["r_phi_lin_deg"]) <= 1 and abs(row["r_tau_c_kpa"]) <= 1
+
+    best, note = _simplex_search(evaluate, within, lambda r: r["r_phi_lin_deg"] ** 2 + r["r_tau_c_kpa"] ** 2,
+                                 lambda u: {"a": u[0], "b": u[1]}, [0.9, 0.9], 60, seed=1)
+    assert note == "" and within(best)
+    assert within(calls[-1])  # it stopped at the first run inside the tolerances
+
+
+def test_parameter_uncertainty_is_the_spread_over_the_slope():
+    # one log parameter: τc = 2 + 6 u exactly; replica spread 0.3 kPa → σ_u = 0.05
+    p = Parameter("k_adh", 1e6, 1e8)
+    us = np.array([0.2, 0.5, 0.6, 0.55])
+    search = pd.DataFrame({"k_adh": [p.value(u) for u in us], "tau_c_kpa": 2 + 6 * us})
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 5.3}, "synthetic")
+    final = {"k_adh": p.value(0.55)}
+    out = _parameter_uncertainty(search, [p], final, target, {"tau_c_kpa": 0.3})
+    expected = 0.05 * final["k_adh"] * math.log(100.0)  # d k / d u = k ln(high/low)
+    assert out["k_adh"] == pytest.approx(expected, rel=1e-6)
+    # a flat response cannot tell the parameter: no uncertainty is invented
+    flat = search.assign(tau_c_kpa=5.0)
+    assert _parameter_uncertainty(flat, [p], final, target, {"tau_c_kpa": 0.3})["k_adh"] is None
+
+
+def test_parameter_coordinates_round_trip_and_clip():
+    p = Parameter("k_adh", 1e7, 1e9)
+    assert p.value(0.5) == pytest.approx(1e8)
+    assert p.coordinate(p.value(0.3)) == pytest.approx(0.3)
+    assert p.value(1.7) == pytest.approx(1e9)
+    q = Parameter("mu_r", 0.0, 1.0)
+    assert q.value(0.25) == 0.25
+
+
+def test_residuals_use_degrees_for_angles_and_a_fraction_for_tau_c():
+    target = CalibrationTarget(38.7, {"phi_lin_deg": 46.7, "tau_c_kpa": 10.0}, "synthetic")
+    r = _residuals({"phi_lin_deg": 48.2, "tau_c_kpa": 9.0}, target, 1.0, 0.10)
+    assert r["phi_lin_deg"] == pytest.approx(1.5)
+    assert r["tau_c_kpa"] == pytest.approx(-1.0)
+
+
+def test_target_values_parse_and_bad_targets_are_refused(tmp_path):
+    t = CalibrationTarget.parse("phi_lin_deg=46.7,sigma_pre_kpa=38.7", None)
+    assert t.sigma_pre_kpa == 38.7 and t.values == {"phi_lin_deg": 46.7}
+    assert CalibrationTarget.parse("phi_e_deg=50", 20.0).sigma_pre_kpa == 20.0
+    with pytest.raises(InputError, match="unknown output"):
+        CalibrationTarget.parse("phi_deg=46.7", 38.7)
+    with pytest.raises(InputError, match="allowed a number"):
+        CalibrationTarget.parse("phi_lin_deg=steep", 38.7)
+    with pytest.raises(InputError, match="no consolidation stress"):
+        CalibrationTarget.parse("phi_lin_deg=46.7", None)
+    with pytest.raises(InputError, match="allowed 0 … 90"):
+        CalibrationTarget.parse("phi_lin_deg=120", 38.7)
+    with pytest.raises(InputError, match="file not found"):
+        CalibrationTarget.parse(str(tmp_path / "lab.csv"), 38.7)
+
+
+def test_target_from_a_laboratory_csv_is_evaluated_like_a_simulated_locus(tmp_path):
+    from shearlab.analysis import evaluate_test
+
+    csv = tmp_path / "lab.csv"
+    csv.write_text("locus,kind,sigma_kpa,tau_kpa\nA,preshear,10,8\nA,shear,3,4\nA,shear,5,5.2\nA,shear,7,6.4\n"
+                   "B,preshear,20,15\nB,shear,6,7\nB,shear,10,9.4\nB,shear,14,11.8\n")
+    with pytest.raises(InputError, match="2 loci"):
+        CalibrationTarget.from_csv(csv)
+    t = CalibrationTarget.from_csv(csv, sigma_pre_kpa=19.0, match=["phi_lin_deg", "tau_c_kpa"])
+    locus = next(l for l in evaluate_test(csv).loci if l.label == "B")
+    assert t.sigma_pre_kpa == pytest.approx(20.0)
+    assert t.values == {"phi_lin_deg": pytest.approx(locus.phi_lin_deg), "tau_c_kpa": pytest.approx(locus.tau_c_kpa)}
+    assert list(t.points.kind) == ["preshear", "shear", "shear", "shear"]
+
+
+def test_parameters_and_bounds_are_checked(test_material):
+    m = test_material
+    (k,) = parameters_for(m, ["k_adh"])
+    assert (k.low, k.high) == pytest.approx((m.k_adh / 10, m.k_adh * 10))
+    assert parameters_for(m, ["mu_r"], parse_bounds("mu_r=0:0.6"))[0].high == 0.6
+    with pytest.raises(InputError, match="unknown; allowed k_adh, mu_r, mu_s"):
+        parameters_for(m, ["k_ad"])
+    with pytest.raises(InputError, match="LOW < HIGH"):
+        parameters_for(m, ["k_adh"], {"k_adh": (0.0, 1e8)})
+    with pytest.raises(InputError, match="NAME=LOW:HIGH"):
+        parse_bounds("k_adh=1e7-1e9")
+    with pytest.raises(InputError, match="no default search range from 0"):
+        parameters_for(m.with_(k_adh=0.0), ["k_adh"])

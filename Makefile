@@ -18,7 +18,7 @@ demo: $(STAMP)
 	$(PY) -m shearlab run materials/copper-ore-8mc.yaml --protocol protocols/demo.yaml --fidelity quick --jobs 2 --out reports/demo-copper-ore-8mc
 
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=15
 
 bench: $(STAMP)
 	$(PY) bench/engine.py --quick

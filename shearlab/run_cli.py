@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -60,8 +61,14 @@ def run_command(
     seed: int = typer.Option(1, help="random seed of the filling"),
     sigma_pre_kpa: float = typer.Option(None, help="consolidation stress, overriding the protocol's"),
     scheduler: str = typer.Option(None, help="Dask scheduler address (tcp://host:8786) for the shear points"),
+    threads: int = typer.Option(None, help="engine threads per run (default: the fidelity's, else every core); "
+                                           "1 when other runs share the machine"),
 ) -> None:
-    """Run a virtual Schulze ring shear test (ASTM D6773) and write its report."""
+    """Run a virtual Schulze ring shear test (ASTM D6773) and write its report.
+
+    Engine threads: the force loops spin at OpenMP barriers, which is fastest on free cores
+    and ruinous on busy ones (measured on 2 cores beside three busy processes: 31 steps/s
+    with 2 threads against 8000 with 1). Beside other runs, pass ``--threads 1``."""
     from shearlab.fidelity import Fidelity
     from shearlab.material import Material
     from shearlab.protocol import load_protocol
@@ -71,6 +78,10 @@ def run_command(
         material = Material.from_yaml(card)
         test = load_protocol(protocol, material, sigma_pre_kpa=sigma_pre_kpa)
         fid = Fidelity.load(fidelity)
+        if threads is not None:
+            if not (1 <= threads <= 256):
+                raise InputError(f"--threads = {threads}: allowed 1 … 256")
+            fid = dataclasses.replace(fid, threads=threads)
         if out is None:
             out = Path("runs") / f"{card.stem}-{fid.name}"
         if not (1 <= jobs <= 64):

@@ -134,6 +134,9 @@ def test_bad_card_and_fidelity_on_the_command_line(tmp_path):
     result = runner.invoke(app, ["run", str(ROOT / "materials" / "copper-ore-8mc.yaml"),
                                  "--fidelity", "ultra", "--out", str(tmp_path / "never")])
     assert result.exit_code == 2 and "fidelity" in result.stderr
+    result = runner.invoke(app, ["run", str(ROOT / "materials" / "copper-ore-8mc.yaml"),
+                                 "--threads", "0", "--out", str(tmp_path / "never")])
+    assert result.exit_code == 2 and "--threads = 0: allowed 1" in result.stderr
     assert not (tmp_path / "never").exists()
 
 

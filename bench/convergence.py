@@ -51,11 +51,10 @@ from shearlab.analysis import evaluate_test  # noqa: E402
 from shearlab.cell import build_cell  # noqa: E402
 from shearlab.errors import InputError, SimulationError  # noqa: E402
 from shearlab.material import Material  # noqa: E402
-from shearlab.protocol import YieldLocusTest  # noqa: E402
+from shearlab.protocol import YieldLocusTest, load_protocol  # noqa: E402
 from shearlab.run import _run_point, _timed_stage, scaled_material, shear_points_frame  # noqa: E402
 from shearlab.tasks import run_tasks  # noqa: E402
 from shearlab.fidelity import Fidelity  # noqa: E402
-from shearlab.protocol import load_protocol  # noqa: E402
 from stability import _markdown  # noqa: E402
 
 CARD = ROOT / "materials" / "copper-ore-8mc.yaml"
@@ -174,7 +173,7 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
                 if name in group:
                     row[name] = float(group[name].mean())
             if variant in PAIRED and variant != "reference":
-                both = group.set_index("seed")[taus].join(ref[taus], rsuffix="_ref", how="inner")
+                both = group.set_index("seed")[taus].join(ref[taus].add_suffix("_ref"), how="inner")
                 d = pd.DataFrame({t: both[t] - both[f"{t}_ref"] for t in taus})
                 row["pairs"] = len(d)
                 for t in taus:

@@ -23,7 +23,10 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   more seeds are run; the calibrated outputs are reported as the replica mean and spread,
   and each parameter's uncertainty is the output spread divided by the output's slope
   against the parameter (least squares over the evaluations nearest the optimum). A target
-  within the replica spread but outside the tolerance is reported as such.
+  within the replica spread but outside the tolerance is reported as such. A spread from
+  few seeds is itself uncertain (from 2 seeds, by a factor of ~10 at 95 %): quote the
+  uncertainty from ``--replicas 3`` or more. Where the noise is as large as the tolerance,
+  the search may stop at a run that met the target by chance; the replica mean shows it.
 
 Outputs in ``out``: ``evaluations.csv`` (every run: parameters, outputs, residuals, wall
 time; a restarted calibration reuses finished runs and resumes an interrupted one from its

@@ -1,9 +1,8 @@
-"""``shearlab calibrate`` end to end on the tiny cell: a k_adh recovered from a target that
-shearlab made itself, outputs and provenance, and bad input refused with one line."""
+"""``shearlab calibrate`` end to end on the tiny cell: the search against a target shearlab
+made itself, the best run kept, replicas, outputs and provenance, restart, and bad input
+refused with one line."""
 
 from __future__ import annotations
-
-import math
 
 import pandas as pd
 import pytest
@@ -16,40 +15,49 @@ from shearlab.material import Material
 
 from .conftest import TEST_FIDELITY, small_test
 
+START = {"k_adh": 3e6}
+BOUNDS = {"k_adh": (1e6, 1e8)}
+
 
 @pytest.fixture(scope="module")
-def recovered(finished_run, test_material, tmp_path_factory):
-    """The finished run's τc (k_adh of the test card, 1e7, seed 3: τc 2.5 kPa) as the target;
-    the search starts from k_adh / 3 (τc 1.3 kPa) with the same seed, bounds k_adh / 10 … × 10.
-    (Measured on this cell at seed 3: τc 0.08, 1.3, 2.5, 2.3, 2.6, 4.0, 5.0 kPa at k_adh 0,
-    3e6, 1e7, 2e7, 4e7, 5e7, 8e7: rising, with ±0.3 kPa of noise; another seed at 4e7: 1.9.)"""
+def calibrated(finished_run, test_material, tmp_path_factory):
+    """The machinery on the tiny cell: the finished run's τc (k_adh 1e7, seed 3) as the target,
+    two search runs from k_adh 3e6 with the same seed, one replica.
+
+    The tiny cell cannot test that k_adh is *recovered*: its τc is noise. Measured at seed 3:
+    τc 0.08, 1.3, 2.5, 2.3, 2.6, 4.0, 5.0 kPa at k_adh 0, 3e6, 1e7, 2e7, 4e7, 5e7, 8e7 with one
+    engine thread, and 1.4 kPa at 5e7 with two (the same run up to round-off, then chaos);
+    2.2, 2.2, 2.4 kPa at 1.5e7, 3.8e7, 2e8. Two earlier versions of this test asserted
+    recovery and failed in CI for that reason (met at 2.6e6 for 1e7, at 5e6 for 5e7).
+    Recovery is checked at quick fidelity (876 spheres, τc spread ~5 %) by a benchmark."""
     result, _ = finished_run
-    true_k = test_material.k_adh
     target = CalibrationTarget(result.test.sigma_pre_kpa, {"tau_c_kpa": result.locus.tau_c_kpa}, "synthetic")
-    start = test_material.with_(k_adh=true_k / 3.0)
+    start = test_material.with_(**START)
     out = tmp_path_factory.mktemp("calibrate")
-    params = parameters_for(start, ["k_adh"], {"k_adh": (true_k / 10.0, true_k * 10.0)})
-    cal = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=out, max_evaluations=6,
+    params = parameters_for(start, ["k_adh"], BOUNDS)
+    cal = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=out, max_evaluations=2,
                     replicas=1, seed=3, relative=0.10)
-    return cal, true_k, out
+    return cal, out
 
 
-def test_calibration_recovers_a_known_k_adh(recovered):
-    cal, true_k, _ = recovered
-    assert cal.converged, cal.message
-    k = cal.parameters["k_adh"]
-    assert abs(cal.facts["residuals_search_seed"]["tau_c_kpa"]) <= 1.0
-    # the known value lies within the calibration's own stated uncertainty (2 σ), and the
-    # search found it inside a factor 3 of the factor-100 range it was given
-    sigma = cal.uncertainty["k_adh"]
-    assert sigma is not None and sigma > 0
-    assert abs(k - true_k) <= 2.0 * sigma, (k, true_k, sigma)
-    assert abs(math.log(k / true_k)) < math.log(3.0), (k, true_k)
-    assert cal.facts["evaluations"] <= 6
+def test_calibration_keeps_the_best_run_and_states_its_noise(calibrated):
+    cal, out = calibrated
+    log = pd.read_csv(out / "evaluations.csv")
+    search = log[log.role == "search"]
+    assert len(search) <= 2 and search.seed.eq(3).all()
+    best = search.loc[search.r_tau_c_kpa.abs().idxmin()]
+    assert cal.parameters["k_adh"] == pytest.approx(best.k_adh)
+    assert cal.converged == (abs(best.r_tau_c_kpa) <= 1.0)
+    assert cal.converged or cal.message  # a miss always says why
+    # the replica statistics are those of the best run and the replica
+    pair = pd.concat([search.loc[[best.name]], log[log.role == "replica"]])
+    assert cal.facts["replicas"]["tau_c_kpa"]["mean"] == pytest.approx(pair.tau_c_kpa.mean())
+    assert cal.facts["replicas"]["tau_c_kpa"]["spread"] == pytest.approx(pair.tau_c_kpa.std(ddof=1))
+    assert cal.facts["residuals_search_seed"]["tau_c_kpa"] == pytest.approx(best.r_tau_c_kpa)
 
 
-def test_calibration_writes_card_log_and_comparison(recovered, tmp_path):
-    cal, _, out = recovered
+def test_calibration_writes_card_log_and_comparison(calibrated, tmp_path):
+    cal, out = calibrated
     log = pd.read_csv(out / "evaluations.csv")
     assert {"k_adh", "phi_lin_deg", "phi_e_deg", "tau_c_kpa", "r_tau_c_kpa", "wall_time_s", "seed"} <= set(log.columns)
     assert (log.role == "replica").sum() == 1 and (log.seed != 3).sum() == 1
@@ -66,12 +74,12 @@ def test_calibration_writes_card_log_and_comparison(recovered, tmp_path):
     assert Material.from_yaml(again).calibration == card.calibration
 
 
-def test_a_restarted_calibration_reuses_its_runs(recovered, test_material):
-    cal, true_k, out = recovered
+def test_a_restarted_calibration_reuses_its_runs(calibrated, test_material):
+    cal, out = calibrated
     before = pd.read_csv(out / "evaluations.csv")
-    start = test_material.with_(k_adh=true_k / 3.0)
-    params = parameters_for(start, ["k_adh"], {"k_adh": (true_k / 10.0, true_k * 10.0)})
-    again = calibrate(start, small_test(), cal.target, params, TEST_FIDELITY, out=out, max_evaluations=6,
+    start = test_material.with_(**START)
+    params = parameters_for(start, ["k_adh"], BOUNDS)
+    again = calibrate(start, small_test(), cal.target, params, TEST_FIDELITY, out=out, max_evaluations=2,
                       replicas=1, seed=3, relative=0.10)
     assert again.parameters == cal.parameters
     assert len(pd.read_csv(out / "evaluations.csv")) == len(before)  # nothing recomputed

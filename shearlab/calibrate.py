@@ -531,7 +531,7 @@ def _plot(result: CalibrationResult, out: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     ax.set_title(f"{result.material.name} at σpre {t.sigma_pre_kpa:g} kPa")
-    rows = [["output", "target", "calibrated (search seed)", "replica mean ± spread"]]
+    rows = [["output", "target", "search seed", "replicas: mean ± sd"]]
     for n, label in OUTPUTS.items():
         rep = result.facts["replicas"][n]
         rows.append([label, f"{t.values[n]:.2f}" if n in t.values else "–", f"{best[n]:.2f}",

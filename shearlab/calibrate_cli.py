@@ -78,8 +78,10 @@ def calibrate_command(
     for name, value in result.parameters.items():
         u = result.uncertainty[name]
         typer.echo(f"{name} = {value:.4g}" + ("" if u is None else f" ± {u:.2g}") + " (SI)")
+    seeds = len(result.replicas)
     for name, rep in result.facts["replicas"].items():
-        typer.echo(f"  {name}: {rep['mean']:.2f} ± {rep['spread']:.2f} over {len(result.replicas)} seeds"
+        spread = f" ± {rep['spread']:.2f} over {seeds} seeds" if seeds > 1 else " (one seed: no spread; --replicas)"
+        typer.echo(f"  {name}: {rep['mean']:.2f}{spread}"
                    + (f" (target {goal.values[name]:g})" if name in goal.values else ""))
     typer.echo(("converged" if result.converged else "NOT converged") + (f": {result.message}" if result.message else ""))
     typer.echo(f"written: {out / 'calibrated.yaml'}, evaluations.csv, calibration.json, comparison.pdf")

@@ -117,11 +117,9 @@ def run_paired(task: tuple[int, tuple[str, ...]]) -> list[dict]:
         try:
             stages = [fill] + [_timed_stage(model, label, stage, fidelity) for label, stage in plan[1:3]]
             saved = pickle.dumps(model)
-            for label, stage in plan[3:]:
-                if label.startswith("unload"):
-                    group = [(label, stage), (label.replace("unload", "shear"), dict(plan)[label.replace("unload", "shear")])]
-                    results, _ = pickle.loads(_run_point((saved, group, fidelity, model.scene.threads)))
-                    stages += results
+            for group in zip(plan[3::2], plan[4::2]):  # (unload-k, shear-k) pairs
+                results, _ = pickle.loads(_run_point((saved, list(group), fidelity, model.scene.threads)))
+                stages += results
         except (InputError, SimulationError) as error:
             rows.append({"variant": variant, "seed": seed, **VARIANTS[variant], "outcome": "stopped",
                          "message": str(error).splitlines()[0], "wall_time_s": time.perf_counter() - t0})

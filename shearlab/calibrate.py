@@ -322,9 +322,9 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         "target": {"source": target.source, "sigma_pre_kpa": target.sigma_pre_kpa, **target.values},
         "tolerances": {"angle_deg": angle_deg, "relative": relative},
         "fidelity": fidelity.name, "fidelity_knobs": fidelity.to_dict(), "test": test.name,
-        "parameters": {n: {"value": v, "card_key": PARAMETERS[n][1], "uncertainty": uncertainty[n],
-                           "bounds": [p.low, p.high]}
-                       for p in parameters for n, v in final.items() if n == p.name},
+        "parameters": {p.name: {"value": final[p.name], "card_key": PARAMETERS[p.name][1],
+                                "uncertainty": uncertainty[p.name], "bounds": [p.low, p.high]}
+                       for p in parameters},
         "converged": converged, "message": message, "search_seed": seed,
         "evaluations": len({r["key"] for r in rows if r["role"] != "replica"}),
         "residuals_search_seed": {n: best[f"r_{n}"] for n in target.values},

@@ -19,14 +19,18 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   removes part of the replica noise from the comparison of two runs (common random numbers;
   DEM is chaotic, so the packings still part as the parameters change, and the rest of the
   noise remains: see below).
-* **Noise, honestly**: the search's seed is one replica. At the final point ``replicas``
-  more seeds are run; the calibrated outputs are reported as the replica mean and spread,
-  and each parameter's uncertainty is the output spread divided by the output's slope
-  against the parameter (least squares over the evaluations nearest the optimum). A target
-  within the replica spread but outside the tolerance is reported as such. A spread from
-  few seeds is itself uncertain (from 2 seeds, by a factor of ~10 at 95 %): quote the
-  uncertainty from ``--replicas 3`` or more. Where the noise is as large as the tolerance,
-  the search may stop at a run that met the target by chance; the replica mean shows it.
+* **Noise, honestly**: each evaluation of the search is the mean over ``search_replicas``
+  seeds (default 1: one replica; the same seeds at every point, so the common-random-number
+  pairing holds seed by seed). At the final point ``replicas`` more seeds are run; the
+  calibrated outputs are reported as the mean and spread over all the final point's seeds,
+  and each parameter's uncertainty is the spread of the search's mean (the single-run spread
+  / √search_replicas) divided by the output's slope against the parameter (least squares
+  over the evaluations nearest the optimum). A target within the replica spread but outside
+  the tolerance is reported as such. A spread from few seeds is itself uncertain (from 2
+  seeds, by a factor of ~10 at 95 %): quote the uncertainty from ``--replicas 3`` or more.
+  Where the noise is as large as the tolerance, a one-seed search may stop at a run that met
+  the target by chance (the replica mean shows it): average seeds with ``search_replicas``
+  until the mean's spread is below the tolerance.
 
 Outputs in ``out``: ``evaluations.csv`` (every run: parameters, outputs, residuals, wall
 time; a restarted calibration reuses finished runs and resumes an interrupted one from its
@@ -229,11 +233,14 @@ def _key(values: dict) -> str:
     return json.dumps({k: float(f"{v:.9g}") for k, v in sorted(values.items())})
 
 
-def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, relative: float) -> None:
+def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, relative: float,
+                         search_replicas: int = 1) -> None:
     if not (1 <= max_evaluations <= 200):
         raise InputError(f"--max-evaluations = {max_evaluations}: allowed 1 … 200")
     if not (0 <= replicas <= 20):
         raise InputError(f"--replicas = {replicas}: allowed 0 … 20")
+    if not (1 <= search_replicas <= 10):
+        raise InputError(f"--search-replicas = {search_replicas}: allowed 1 … 10")
     if not (0.0 < angle_deg <= 45.0):
         raise InputError(f"--tolerance-deg = {angle_deg}: allowed (0, 45] degrees")
     if not (0.0 < relative <= 10.0):
@@ -243,14 +250,14 @@ def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, 
 def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarget, parameters: list[Parameter],
               fidelity: Fidelity, *, out: str | Path, angle_deg: float = 1.0, relative: float = 0.10,
               max_evaluations: int = 10, replicas: int = 2, seed: int = 1, jobs: int = 1,
-              progress=None) -> CalibrationResult:
+              search_replicas: int = 1, progress=None) -> CalibrationResult:
     """Search ``parameters`` until the test's locus reproduces ``target`` (module docstring)."""
     from shearlab.run import run_test
 
     if not isinstance(test, YieldLocusTest):
         raise InputError(f"{getattr(test, 'source', 'protocol')}: a flow-function protocol: allowed a yield-locus "
                          f"protocol (one consolidation stress) for calibration")
-    check_search_options(max_evaluations, replicas, angle_deg, relative)
+    check_search_options(max_evaluations, replicas, angle_deg, relative, search_replicas)
     if abs(test.sigma_pre_kpa - target.sigma_pre_kpa) > 1e-6 * target.sigma_pre_kpa:
         test = _with_sigma_pre(test, target.sigma_pre_kpa)
     out = Path(out)
@@ -287,6 +294,21 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
             progress(row)
         return row
 
+    search_seeds = [seed + k for k in range(search_replicas)]
+    points: list[dict] = []  # the search's evaluations, each the mean over its seeds
+
+    def evaluate_point(values: dict, _seed: int, role: str) -> dict:
+        runs = [evaluate(values, s, role) for s in search_seeds]
+        if len(runs) == 1:
+            point = runs[0]
+        else:
+            point = {**values, "role": role, "seed": seed, "seeds": len(runs),
+                     **{n: float(np.mean([r[n] for r in runs])) for n in OUTPUTS},
+                     "wall_time_s": float(sum(r["wall_time_s"] for r in runs)), "runs": runs}
+            point.update({f"r_{n}": r for n, r in _residuals(point, target, angle_deg, relative).items()})
+        points.append(point)
+        return point
+
     def within(row: dict) -> bool:
         return all(abs(row[f"r_{n}"]) <= 1.0 for n in target.values)
 
@@ -300,18 +322,22 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     values_of = lambda u: {p.name: p.value(x) for p, x in zip(parameters, u)}
     message = ""
     if len(parameters) == 1 and len(target.values) == 1:
-        best, message = _root_search(evaluate, within, values_of, start[parameters[0].name], target,
+        best, message = _root_search(evaluate_point, within, values_of, start[parameters[0].name], target,
                                      max_evaluations, seed)
     else:
-        best, message = _simplex_search(evaluate, within, cost, values_of,
+        best, message = _simplex_search(evaluate_point, within, cost, values_of,
                                         [start[p.name] for p in parameters], max_evaluations, seed)
     converged = within(best)
     final = {p.name: best[p.name] for p in parameters}
-    replica_rows = [best] + [evaluate(final, seed + k, "replica") for k in range(1, replicas + 1)]
+    replica_rows = list(best.get("runs", [best])) + [evaluate(final, seed + search_replicas - 1 + k, "replica")
+                                                     for k in range(1, replicas + 1)]
     reps = pd.DataFrame(replica_rows)
     spread = {n: float(reps[n].std(ddof=1)) if len(reps) > 1 else float("nan") for n in OUTPUTS}
-    uncertainty = _parameter_uncertainty(pd.DataFrame([r for r in rows if r["seed"] == seed]), parameters,
-                                         final, target, spread)
+    # the search matched a mean over search_replicas seeds: its spread is the runs' / √n
+    spread_of_point = {n: v / math.sqrt(search_replicas) for n, v in spread.items()}
+    unique_points = list({_key({p.name: r[p.name] for p in parameters}): r for r in points}.values())
+    uncertainty = _parameter_uncertainty(pd.DataFrame(unique_points), parameters, final, target,
+                                         spread_of_point)
     mean = {n: float(reps[n].mean()) for n in OUTPUTS}
     replica_residuals = _residuals(mean, target, angle_deg, relative)
     if converged and any(abs(r) > 1.0 for r in replica_residuals.values()):
@@ -325,9 +351,10 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         "parameters": {p.name: {"value": final[p.name], "card_key": PARAMETERS[p.name][1],
                                 "uncertainty": uncertainty[p.name], "bounds": [p.low, p.high]}
                        for p in parameters},
-        "converged": converged, "message": message, "search_seed": seed,
-        "evaluations": len({r["key"] for r in rows if r["role"] != "replica"}),
-        "residuals_search_seed": {n: best[f"r_{n}"] for n in target.values},
+        "converged": converged, "message": message, "search_seed": seed, "search_seeds": search_seeds,
+        "evaluations": len(unique_points), "runs": len({r["key"] for r in rows}),
+        "search_point": {n: best[n] for n in OUTPUTS},  # one seed, or the mean of the search's seeds
+        "residuals_search": {n: best[f"r_{n}"] for n in target.values},
         "replicas": {n: {"mean": mean[n], "spread": spread[n]} for n in OUTPUTS},
         "residuals_replica_mean": replica_residuals,
         "wall_time_s": float(sum(r["wall_time_s"] for r in {r["key"]: r for r in rows}.values())),
@@ -467,12 +494,13 @@ def _provenance(facts: dict, material: Material) -> dict:
         "tolerances": facts["tolerances"],
         "fidelity": facts["fidelity"],
         "converged": facts["converged"],
-        "residuals_search_seed": {k: round(v, 4) for k, v in facts["residuals_search_seed"].items()},
+        "residuals_search": {k: round(v, 4) for k, v in facts["residuals_search"].items()},
         "residuals_replica_mean": {k: round(v, 4) for k, v in facts["residuals_replica_mean"].items()},
         "parameters": {n: {"value": float(f"{p['value']:.6g}"),
                            "uncertainty": None if p["uncertainty"] is None else float(f"{p['uncertainty']:.3g}"),
                            "card_key": p["card_key"]} for n, p in facts["parameters"].items()},
         "evaluations": facts["evaluations"],
+        "search_seeds": facts["search_seeds"],
         "wall_time_s": round(facts["wall_time_s"], 1),
         "note": facts["message"],
     }
@@ -531,15 +559,18 @@ def _plot(result: CalibrationResult, out: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     ax.set_title(f"{result.material.name} at σpre {t.sigma_pre_kpa:g} kPa")
-    rows = [["output", "target", "search seed", "replicas: mean ± sd"]]
+    n_search = len(result.facts["search_seeds"])
+    rows = [["output", "target", "search seed" if n_search == 1 else f"search ({n_search} seeds)",
+             "final point: mean ± sd"]]
     for n, label in OUTPUTS.items():
         rep = result.facts["replicas"][n]
-        rows.append([label, f"{t.values[n]:.2f}" if n in t.values else "–", f"{best[n]:.2f}",
+        rows.append([label, f"{t.values[n]:.2f}" if n in t.values else "–", f"{result.facts['search_point'][n]:.2f}",
                      f"{rep['mean']:.2f} ± {rep['spread']:.2f}" if np.isfinite(rep["spread"]) else f"{rep['mean']:.2f}"])
     for n, v in result.parameters.items():
         u = result.uncertainty[n]
         rows.append([n, "–", f"{v:.4g}", "–" if u is None else f"± {u:.2g}"])
-    rows.append(["runs / wall time", "", f"{result.facts['evaluations']} + {len(result.replicas) - 1} replicas",
+    rows.append(["runs / wall time", "", f"{result.facts['evaluations']} × {n_search} + "
+                 f"{len(result.replicas) - n_search} replicas",
                  f"{result.facts['wall_time_s']:.0f} s"])
     tab.axis("off")
     table = tab.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="left")

@@ -28,7 +28,8 @@ def calibrate_command(
     tolerance_rel: float = typer.Option(0.10, help="allowed relative error of τc"),
     max_evaluations: int = typer.Option(10, help="most runs of the search"),
     replicas: int = typer.Option(2, help="more seeds run at the final point"),
-    seed: int = typer.Option(1, help="seed of the search's runs"),
+    search_replicas: int = typer.Option(1, help="seeds averaged at every point of the search (noise / √n)"),
+    seed: int = typer.Option(1, help="first seed of the search's runs"),
     jobs: int = typer.Option(1, help="parallel processes for the shear points of each run"),
     out: Path = typer.Option(None, help="output folder (default runs/calibrate-<card>)"),
 ) -> None:
@@ -47,7 +48,7 @@ def calibrate_command(
 
     out = out or Path("runs") / f"calibrate-{card.stem}"
     try:
-        check_search_options(max_evaluations, replicas, tolerance_deg, tolerance_rel)
+        check_search_options(max_evaluations, replicas, tolerance_deg, tolerance_rel, search_replicas)
         material = Material.from_yaml(card)
         matched = [m.strip() for m in match.split(",") if m.strip()] if match else None
         ref = material.reference
@@ -69,7 +70,7 @@ def calibrate_command(
 
         result = calibrate(material, test, goal, searched, level, out=out, angle_deg=tolerance_deg,
                            relative=tolerance_rel, max_evaluations=max_evaluations, replicas=replicas,
-                           seed=seed, jobs=jobs, progress=progress)
+                           seed=seed, jobs=jobs, search_replicas=search_replicas, progress=progress)
     except InputError as error:
         _fail(str(error))
     except SimulationError as error:
@@ -79,6 +80,9 @@ def calibrate_command(
         u = result.uncertainty[name]
         typer.echo(f"{name} = {value:.4g}" + ("" if u is None else f" ± {u:.2g}") + " (SI)")
     seeds = len(result.replicas)
+    if search_replicas > 1:
+        typer.echo(f"  search point (mean of {search_replicas} seeds): " + ", ".join(
+            f"{n} {v:.2f}" for n, v in result.facts["search_point"].items()))
     for name, rep in result.facts["replicas"].items():
         spread = f" ± {rep['spread']:.2f} over {seeds} seeds" if seeds > 1 else " (one seed: no spread; --replicas)"
         typer.echo(f"  {name}: {rep['mean']:.2f}{spread}"

@@ -53,7 +53,7 @@ def test_calibration_keeps_the_best_run_and_states_its_noise(calibrated):
     pair = pd.concat([search.loc[[best.name]], log[log.role == "replica"]])
     assert cal.facts["replicas"]["tau_c_kpa"]["mean"] == pytest.approx(pair.tau_c_kpa.mean())
     assert cal.facts["replicas"]["tau_c_kpa"]["spread"] == pytest.approx(pair.tau_c_kpa.std(ddof=1))
-    assert cal.facts["residuals_search_seed"]["tau_c_kpa"] == pytest.approx(best.r_tau_c_kpa)
+    assert cal.facts["residuals_search"]["tau_c_kpa"] == pytest.approx(best.r_tau_c_kpa)
 
 
 def test_calibration_writes_card_log_and_comparison(calibrated, tmp_path):
@@ -66,7 +66,7 @@ def test_calibration_writes_card_log_and_comparison(calibrated, tmp_path):
     prov = yaml.safe_load((out / "calibrated.yaml").read_text())["calibration"]
     assert prov["target"]["tau_c_kpa"] == pytest.approx(cal.target.values["tau_c_kpa"])
     assert prov["fidelity"] == TEST_FIDELITY.name and prov["tolerances"]["relative"] == 0.10
-    assert "tau_c_kpa" in prov["residuals_search_seed"]
+    assert "tau_c_kpa" in prov["residuals_search"]
     assert (out / "comparison.pdf").stat().st_size > 5000 and (out / "comparison.png").exists()
     # the card round-trips with its provenance
     again = tmp_path / "again.yaml"

@@ -162,3 +162,80 @@ def test_parameters_and_bounds_are_checked(test_material):
         parse_bounds("k_adh=1e7-1e9")
     with pytest.raises(InputError, match="no default search range from 0"):
         parameters_for(m.with_(k_adh=0.0), ["k_adh"])
+
+
+class _FakeLocus:
+    def __init__(self, tau_c_kpa, phi_lin_deg):
+        self.tau_c_kpa, self.phi_lin_deg, self.phi_e_deg = tau_c_kpa, phi_lin_deg, phi_lin_deg + 15.0
+
+
+def _fake_runs(monkeypatch, offsets):
+    """``run_test`` replaced by a known response: τc = 2 + 4 log10(k_adh / 1e6) kPa plus a
+    fixed offset per seed (the replica noise, known exactly); writes the points a report reads."""
+    import shearlab.run
+
+    calls = []
+
+    def run_test(test, material, *, fidelity, out, seed, jobs, resume):
+        tau_c = 2.0 + 4.0 * math.log10(material.k_adh / 1e6) + offsets[seed]
+        slope = math.tan(math.radians(40.0))
+        out.mkdir(parents=True, exist_ok=True)
+        sig = [10.0, 15.0, 20.0, 25.0]
+        rows = [("L", "preshear", 30.0, tau_c + slope * 30.0)] + [("L", "shear", s, tau_c + slope * s) for s in sig]
+        pd.DataFrame(rows, columns=["locus", "kind", "sigma_kpa", "tau_kpa"]).assign(rho_b_kg_m3=1000.0).to_csv(
+            out / "points.csv", index=False)
+        calls.append((material.k_adh, seed))
+
+        class Result:
+            locus = _FakeLocus(tau_c, 40.0)
+            facts = {"wall_time_s": 1.0}
+
+        return Result()
+
+    monkeypatch.setattr(shearlab.run, "run_test", run_test)
+    return calls
+
+
+def test_averaging_seeds_in_the_search_removes_the_replica_noise(monkeypatch, tmp_path, test_material):
+    """One seed lands where its own noise puts it; the mean over seeds lands on the truth."""
+    from shearlab.calibrate import calibrate
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    offsets = {1: 1.6, 2: -1.2, 3: 0.4, 4: -0.8, 5: 0.3, 6: -0.3}  # seeds 1–4 average to 0
+    calls = _fake_runs(monkeypatch, offsets)
+    truth = 2e7  # τc = 2 + 4 log10(20) = 7.204 kPa
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(truth / 1e6)}, "synthetic")
+    start = test_material.with_(k_adh=3e6)
+    params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    one = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "one",
+                    relative=0.01, replicas=1, seed=1)
+    # seed 1 reads 1.6 kPa high: its match is 10^(-1.6/4) = 0.40 × the truth
+    assert one.parameters["k_adh"] == pytest.approx(truth * 10 ** (-1.6 / 4), rel=0.03)
+    calls.clear()
+    four = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "four",
+                     relative=0.01, replicas=2, seed=1, search_replicas=4)
+    assert four.converged and four.parameters["k_adh"] == pytest.approx(truth, rel=0.03)
+    # every point of the search ran the same four seeds; the replicas ran two new ones
+    search = four.evaluations[four.evaluations.role == "search"]
+    assert all(sorted(seeds) == [1, 2, 3, 4] for seeds in search.groupby("k_adh").seed.apply(list))
+    assert sorted(four.evaluations[four.evaluations.role == "replica"].seed) == [5, 6]
+    assert four.facts["search_seeds"] == [1, 2, 3, 4] and four.facts["evaluations"] == search.k_adh.nunique()
+    # the final point's statistics: its four search runs and the two replicas
+    final_offsets = [offsets[s] for s in range(1, 7)]
+    tau = four.facts["replicas"]["tau_c_kpa"]
+    assert tau["mean"] == pytest.approx(target.values["tau_c_kpa"] + np.mean(final_offsets), abs=0.1)
+    assert tau["spread"] == pytest.approx(np.std(final_offsets, ddof=1), rel=0.05)
+    # the parameter's uncertainty: the spread of a 4-seed mean over the slope dτc/dlog k
+    slope_per_u = 4.0 * math.log10(1e9 / 1e6)  # kPa over the unit coordinate
+    su = tau["spread"] / 2.0 / slope_per_u
+    expected = su * four.parameters["k_adh"] * math.log(1e9 / 1e6)
+    assert four.uncertainty["k_adh"] == pytest.approx(expected, rel=0.1)
+    assert (tmp_path / "four" / "comparison.pdf").exists()
+
+
+def test_search_replicas_out_of_range_is_refused():
+    from shearlab.calibrate import check_search_options
+
+    with pytest.raises(InputError, match="--search-replicas = 0: allowed 1 … 10"):
+        check_search_options(10, 2, 1.0, 0.1, search_replicas=0)

@@ -4,7 +4,8 @@ Public API:
 
 * :class:`ContactLaw` — validated law parameters (linear, Hertz, MEPA; damping, friction,
   rolling resistance);
-* :func:`plane`, :func:`cylinder`, :class:`Servo` — walls;
+* :func:`plane`, :func:`cylinder`, :func:`triangle` (:func:`plate`, :func:`mesh`),
+  :class:`Servo` — walls;
 * :class:`Scene` — particles, walls and laws, advanced by a compiled multi-step kernel;
 * :func:`trace_contact` — one contact driven through a prescribed overlap history;
 * :func:`estimate_time_step` — the stable step from the stiffest reachable branch.
@@ -18,7 +19,7 @@ from shearlab.engine.laws import ContactLaw, damping_factor  # noqa: E402
 from shearlab.engine.scene import Scene  # noqa: E402
 from shearlab.engine.timestep import TimeStepEstimate, estimate_time_step  # noqa: E402
 from shearlab.engine.trace import trace_contact  # noqa: E402
-from shearlab.engine.walls import Servo, Wall, cylinder, plane  # noqa: E402
+from shearlab.engine.walls import Servo, Wall, cylinder, mesh, plane, plate, triangle  # noqa: E402
 
 __all__ = [
     "ContactLaw",
@@ -29,6 +30,9 @@ __all__ = [
     "cylinder",
     "damping_factor",
     "estimate_time_step",
+    "mesh",
     "plane",
+    "plate",
     "trace_contact",
+    "triangle",
 ]

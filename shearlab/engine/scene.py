@@ -17,8 +17,9 @@ and returns the samples as a pandas DataFrame.
 
 Which physics is compiled is decided here, from the parameters (see ``laws``): no
 tangential kernel when every ``mu_s`` is 0, no rolling kernel when every ``mu_r`` is 0, no
-adhesive branch when every ``k_adh`` is 0, no cylinder code without cylinder walls and no
-periodic images without periodic directions. :attr:`Scene.physics` names what was compiled.
+adhesive branch when every ``k_adh`` is 0, no cylinder code without cylinder walls, no
+triangle code without triangles, no conveyor term without a moving surface and no periodic
+images without periodic directions. :attr:`Scene.physics` names what was compiled.
 """
 
 from __future__ import annotations
@@ -44,6 +45,7 @@ from shearlab.engine.step import (
     N_SCALAR_COLUMNS,
     N_WALL_COLUMNS,
     REBUILD,
+    TRIANGLE,
     advance_kernel,
 )
 from shearlab.engine.timestep import DEFAULT_DT_SAFETY, estimate_time_step
@@ -80,7 +82,8 @@ class Scene:
     law
         The particle-particle :class:`ContactLaw`. Walls without their own law use it.
     walls
-        :func:`plane` and :func:`cylinder` walls.
+        :func:`plane`, :func:`cylinder` and :func:`triangle` walls (:func:`plate` and
+        :func:`mesh` give lists of triangles).
     kinematic
         Per particle: the index of the wall it is glued to (bars, roughness), or -1.
     periodic
@@ -159,6 +162,12 @@ class Scene:
         self._rolling = selector if any(lw.mu_r > 0 for lw in used) else None
         has_cyl = any(w.kind in (CYLINDER_INSIDE, CYLINDER_OUTSIDE) for w in self.walls)
         self._cylinders = selector if has_cyl else None
+        self._triangles = selector if any(w.kind == TRIANGLE for w in self.walls) else None
+        self._surfaces = selector if any(w.surface_velocity is not None for w in self.walls) else None
+        if ledger and self._surfaces is not None:
+            raise InputError("ledger: a scene with conveyor surfaces (surface_velocity): allowed only "
+                             "without them (the ledger counts the work of moving walls, not of "
+                             "moving surfaces)")
         lengths = np.zeros(3)
         if periodic is not None:
             for d, length in enumerate(periodic):
@@ -216,6 +225,14 @@ class Scene:
             if w.servo is not None:
                 self.wall_servo[w_index] = w.servo.row()
         self.wall_measured = np.zeros((nw, 4))
+        self.wall_edges = np.zeros((nw, 2, 3))
+        self.wall_surface = np.zeros((nw, 3))
+        self.wall_group = np.array([w.group for w in self.walls], dtype=np.int64)
+        for w_index, w in enumerate(self.walls):
+            if w.edges is not None:
+                self.wall_edges[w_index] = w.edges
+            if w.surface_velocity is not None:
+                self.wall_surface[w_index] = w.surface_velocity
 
         # ---- time step -------------------------------------------------------------------
         free_r = radius[free]
@@ -296,6 +313,8 @@ class Scene:
             "cylinders": self._cylinders is not None,
             "periodic": self._periodic is not None,
             "ledger": getattr(self, "_ledger", None) is not None,
+            "triangles": getattr(self, "_triangles", None) is not None,
+            "conveyors": getattr(self, "_surfaces", None) is not None,
         }
 
     @property
@@ -372,6 +391,8 @@ class Scene:
         w = self.wall_index(name)
         if velocity is not None:
             self.wall_vel[w] = np.asarray(velocity, dtype=float).reshape(3)
+        if omega is not None and self.wall_kind[w] == TRIANGLE and omega != 0.0:
+            raise InputError(f"set_wall_motion: {name}: omega = {omega!r}: allowed 0 (triangles do not rotate)")
         if omega is not None:
             self.wall_omega[w] = float(omega)
         if servo is not None:
@@ -526,6 +547,11 @@ class Scene:
             self._ledger = None
             self.energy = np.zeros(N_LEDGER)
             self.chunk_stats = np.zeros((self.chunk_bounds.size - 1, N_CHUNK_STATS))
+        if not hasattr(self, "wall_edges"):  # a scene pickled before triangles and conveyors
+            self._triangles = self._surfaces = None
+            self.wall_edges = np.zeros((nw, 2, 3))
+            self.wall_surface = np.zeros((nw, 3))
+            self.wall_group = np.zeros(nw, dtype=np.int64)
         previous_threads = numba.get_num_threads()
         # a scene saved on a machine (or with NUMBA_NUM_THREADS) allowing more threads runs
         # on what this process has; only round-off differs
@@ -545,6 +571,7 @@ class Scene:
                     self.wall_kind, self.wall_origin, self.wall_normal, self.wall_radius,
                     self.wall_vel, self.wall_axis, self.wall_omega, self.wall_angle,
                     self.wall_row, self.wall_servo, self.wall_measured,
+                    self.wall_edges, self.wall_surface, self.wall_group,
                     self.params, self.gravity, self.dt,
                     self.periodic_length, (0.5 * self.skin) ** 2, self.max_overlap_ratio,
                     self.speed_limit**2,
@@ -553,7 +580,7 @@ class Scene:
                     n_steps - done, sample_every, done, sample_wall, sample_scalar,
                     interval_acc, self._kick_first, self.energy,
                     self._hertz, self._mepa, self._adhesive, self._tangential, self._rolling,
-                    self._cylinders, self._periodic, self._ledger)
+                    self._cylinders, self._periodic, self._ledger, self._triangles, self._surfaces)
                 done += steps
                 self.step_count += steps
                 self._kick_first = 1.0

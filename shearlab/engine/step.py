@@ -32,6 +32,12 @@ from shearlab.engine.laws import contact_energy, contact_response, load_history,
 PLANE = 0
 CYLINDER_INSIDE = 1  # particles inside the cylinder (outer wall of an annulus)
 CYLINDER_OUTSIDE = 2  # particles outside the cylinder (inner wall of an annulus)
+TRIANGLE = 3  # a two-sided triangle (plates, meshes; see walls)
+MAX_TRIANGLE_GROUPS = 63  # groups are bits of one int64 per particle
+# where on a triangle the closest point lies
+ON_FACE = 0
+ON_EDGE = 1
+ON_VERTEX = 2
 
 # kernel status
 DONE = 0
@@ -75,6 +81,47 @@ def _rotate(ax, ay, az, c, s, vx, vy, vz):
             vz * c + cz * s + az * dot * (1.0 - c))
 
 
+@kernel
+def closest_on_triangle(px, py, pz, bx, by, bz, cx, cy, cz):
+    """The point of the triangle (0, b, c) closest to p, and where it lies (``ON_FACE``,
+    ``ON_EDGE``, ``ON_VERTEX``): Ericson (2005) §5.1.5, by Voronoi regions. All relative to
+    the vertex a."""
+    d1 = bx * px + by * py + bz * pz
+    d2 = cx * px + cy * py + cz * pz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return 0.0, 0.0, 0.0, ON_VERTEX
+    qx = px - bx
+    qy = py - by
+    qz = pz - bz
+    d3 = bx * qx + by * qy + bz * qz
+    d4 = cx * qx + cy * qy + cz * qz
+    if d3 >= 0.0 and d4 <= d3:
+        return bx, by, bz, ON_VERTEX
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return v * bx, v * by, v * bz, ON_EDGE
+    qx = px - cx
+    qy = py - cy
+    qz = pz - cz
+    d5 = bx * qx + by * qy + bz * qz
+    d6 = cx * qx + cy * qy + cz * qz
+    if d6 >= 0.0 and d5 <= d6:
+        return cx, cy, cz, ON_VERTEX
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return w * cx, w * cy, w * cz, ON_EDGE
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return bx + w * (cx - bx), by + w * (cy - by), bz + w * (cz - bz), ON_EDGE
+    denom = 1.0 / (va + vb + vc)
+    v = vb * denom
+    w = vc * denom
+    return v * bx + w * cx, v * by + w * cy, v * bz + w * cz, ON_FACE
+
+
 @kernel(parallel=True)
 def advance_kernel(
     # particles
@@ -84,7 +131,7 @@ def advance_kernel(
     start, partner, shift, hist, in_contact, wall_hist, wall_in_contact,
     # walls
     wall_kind, wall_origin, wall_normal, wall_radius, wall_vel, wall_axis, wall_omega,
-    wall_angle, wall_row, wall_servo, wall_measured,
+    wall_angle, wall_row, wall_servo, wall_measured, wall_edges, wall_surface, wall_group,
     # laws and scene
     params, gravity, dt, periodic_length, half_skin_sq, max_overlap_ratio,
     max_speed_sq,
@@ -94,7 +141,7 @@ def advance_kernel(
     n_steps, sample_every, step_in_call, sample_wall, sample_scalar, interval_acc,
     kick_first, energy,
     # compile-time selectors (None or not None)
-    hertz, mepa, adhesive, tangential, rolling, cylinders, periodic, ledger,
+    hertz, mepa, adhesive, tangential, rolling, cylinders, periodic, ledger, triangles, surfaces,
 ):
     n_walls = wall_kind.shape[0]
     n_chunks = chunk_bounds.shape[0] - 1
@@ -345,6 +392,21 @@ def advance_kernel(
                 xi = pos[i, 0]
                 yi = pos[i, 1]
                 zi = pos[i, 2]
+                face_groups = 0  # bit g: the particle touches a face of triangle group g
+                n_points = 0  # edge and vertex contacts counted so far (in scratch[c])
+                if triangles is not None:
+                    for w in range(n_walls):
+                        if wall_kind[w] == TRIANGLE:
+                            rx = xi - wall_origin[w, 0]
+                            ry = yi - wall_origin[w, 1]
+                            rz = zi - wall_origin[w, 2]
+                            qx, qy, qz, where = closest_on_triangle(
+                                rx, ry, rz, wall_edges[w, 0, 0], wall_edges[w, 0, 1], wall_edges[w, 0, 2],
+                                wall_edges[w, 1, 0], wall_edges[w, 1, 1], wall_edges[w, 1, 2])
+                            if where == ON_FACE:
+                                d2w = (rx - qx) ** 2 + (ry - qy) ** 2 + (rz - qz) ** 2
+                                if d2w < ri * ri:
+                                    face_groups |= 1 << wall_group[w]
                 for w in range(n_walls):
                     kind = wall_kind[w]
                     ox = wall_origin[w, 0]
@@ -366,6 +428,43 @@ def advance_kernel(
                         nx = ex
                         ny = ey
                         nz = ez
+                    elif triangles is not None and kind == TRIANGLE:
+                        qx, qy, qz, where = closest_on_triangle(
+                            rx, ry, rz, wall_edges[w, 0, 0], wall_edges[w, 0, 1], wall_edges[w, 0, 2],
+                            wall_edges[w, 1, 0], wall_edges[w, 1, 1], wall_edges[w, 1, 2])
+                        gx = rx - qx
+                        gy = ry - qy
+                        gz = rz - qz
+                        dist = math.sqrt(gx * gx + gy * gy + gz * gz)
+                        if 0.0 < dist < ri:
+                            count = True
+                            if where != ON_FACE:
+                                group = wall_group[w]
+                                if (face_groups >> group) & 1:
+                                    count = False  # a face of this group carries the contact
+                                else:
+                                    # the same edge or vertex seen from another triangle?
+                                    px_ = ox + qx
+                                    py_ = oy + qy
+                                    pz_ = oz + qz
+                                    tol = 1e-6 * ri
+                                    for a in range(n_points):
+                                        if (scratch[c, a, 3] == group and abs(scratch[c, a, 0] - px_) < tol
+                                                and abs(scratch[c, a, 1] - py_) < tol
+                                                and abs(scratch[c, a, 2] - pz_) < tol):
+                                            count = False
+                                            break
+                                    if count and n_points < scratch.shape[1]:
+                                        scratch[c, n_points, 0] = px_
+                                        scratch[c, n_points, 1] = py_
+                                        scratch[c, n_points, 2] = pz_
+                                        scratch[c, n_points, 3] = group
+                                        n_points += 1
+                            if count:
+                                delta = ri - dist
+                                nx = gx / dist
+                                ny = gy / dist
+                                nz = gz / dist
                     elif cylinders is not None:
                         t = rx * ex + ry * ey + rz * ez
                         qx = rx - t * ex
@@ -407,6 +506,10 @@ def advance_kernel(
                     svx = wall_vel[w, 0] + om * (ay * pzw - az * pyw)
                     svy = wall_vel[w, 1] + om * (az * pxw - ax * pzw)
                     svz = wall_vel[w, 2] + om * (ax * pyw - ay * pxw)
+                    if surfaces is not None:  # conveyors: the surface moves, the wall stays
+                        svx += wall_surface[w, 0]
+                        svy += wall_surface[w, 1]
+                        svz += wall_surface[w, 2]
                     h_old = load_history(wall_hist, kw, tangential, rolling, mepa)
                     pw = param_tuple(params, wall_row[w])
                     cfx, cfy, cfz, cax, cay, caz, cbx, cby, cbz, fn, h = contact_response(

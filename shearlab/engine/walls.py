@@ -1,4 +1,5 @@
-"""Walls: infinite planes and coaxial cylinders, fixed, moving, rotating or servo-controlled.
+"""Walls: infinite planes, coaxial cylinders and triangles (plates, meshes), fixed, moving,
+rotating or servo-controlled, and conveyor surfaces.
 
 A wall is a rigid body with an origin ``o`` and an axis ``a`` through it. It translates
 with ``velocity`` (or, under a servo, along its normal at the servo's speed) and rotates
@@ -7,6 +8,21 @@ about ``a`` at ``omega`` (rad/s); its surface velocity at a contact point ``p`` 
 the wall as a body of infinite radius and mass (``R* = r_i``, ``m* = m_i``); each wall has
 its own law parameters (friction, for instance). Kinematic particles attached to a wall
 (bars, glued roughness) move rigidly with it, and their contact forces count as the wall's.
+
+A wall may also carry a ``surface_velocity``: its surface moves (a conveyor belt) while its
+geometry stays where it is. The contact sees ``velocity + surface_velocity + omega a × (p - o)``.
+
+Triangles (:func:`triangle`, :func:`plate`, :func:`mesh`) are two-sided: the contact is with
+the triangle's closest point to the sphere's centre, on its face, an edge or a vertex (the
+Voronoi regions of Ericson, *Real-Time Collision Detection*, 2005, §5.1.5). Triangles of one
+``group`` (a plate, a mesh) share edges and vertices, so a sphere on a face or across a shared
+edge must not count one contact per triangle. Rule (choice left open by the seed; the
+"face first" rule of mesh contact in LIGGGHTS and EDEM, simplified): within a group, face
+contacts always count; an edge or vertex contact counts only when the sphere has no face
+contact in that group, and once per point (the same edge seen from its two triangles). The
+rule is exact for a flat plate made of triangles and for convex folds; at a concave fold the
+two faces both count, as two planes would. Triangles translate (``velocity``, a servo) but do
+not rotate.
 
 Measured per wall, every step: the force the particles exert on it, the torque about its
 axis (through its origin), its origin and rotation angle.
@@ -19,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from shearlab.engine.laws import ContactLaw
-from shearlab.engine.step import CYLINDER_INSIDE, CYLINDER_OUTSIDE, PLANE
+from shearlab.engine.step import CYLINDER_INSIDE, CYLINDER_OUTSIDE, MAX_TRIANGLE_GROUPS, PLANE, TRIANGLE
 from shearlab.errors import InputError
 
 
@@ -77,21 +93,94 @@ class Wall:
     law: ContactLaw | None
     servo: Servo | None
     name: str
+    # triangles: the edge vectors b - a and c - a (the origin is the vertex a)
+    edges: np.ndarray | None = None
+    surface_velocity: np.ndarray | None = None
+    group: int = 0  # triangles of one plate or mesh (see the module docstring)
+
+
+def _vector(value, what: str) -> np.ndarray:
+    v = np.asarray(value, dtype=float).reshape(3).copy()
+    if not np.all(np.isfinite(v)):
+        raise InputError(f"{what} = {value!r}: allowed a finite 3-vector")
+    return v
+
+
+def _surface(value, normal: np.ndarray, what: str) -> np.ndarray | None:
+    if value is None:
+        return None
+    v = _vector(value, what)
+    if abs(float(v @ normal)) > 1e-9 * max(1.0, float(np.linalg.norm(v))):
+        raise InputError(f"{what} = {value!r}: allowed a velocity in the surface's plane "
+                         f"(normal {normal.round(6).tolist()})")
+    return v
 
 
 def plane(point, normal, *, law: ContactLaw | None = None, velocity=(0.0, 0.0, 0.0),
-          omega: float = 0.0, axis=None, servo: Servo | None = None, name: str = "plane") -> Wall:
+          omega: float = 0.0, axis=None, servo: Servo | None = None, name: str = "plane",
+          surface_velocity=None) -> Wall:
     """An infinite plane through ``point``; ``normal`` points towards the particles.
 
     ``omega`` rotates it about ``axis`` (default: its normal) through ``point`` — e.g. the
     rotating base of a ring shear cell. ``law`` (default: the scene's particle law) sets the
     wall's contact parameters. ``servo`` moves it along its normal to hold a force.
+    ``surface_velocity`` (in the plane) makes it a conveyor: the surface moves, the plane stays.
     """
     n = _unit(normal, f"{name}: normal")
     a = n if axis is None else _unit(axis, f"{name}: axis")
     return Wall(PLANE, np.asarray(point, dtype=float).reshape(3).copy(), n, 0.0, a,
                 np.asarray(velocity, dtype=float).reshape(3).copy(), float(omega), law, servo,
-                name)
+                name, surface_velocity=_surface(surface_velocity, n, f"{name}: surface_velocity"))
+
+
+def triangle(a, b, c, *, law: ContactLaw | None = None, velocity=(0.0, 0.0, 0.0),
+             surface_velocity=None, servo: Servo | None = None, group: int = 0,
+             name: str = "triangle") -> Wall:
+    """A triangle with vertices ``a``, ``b``, ``c`` (m); particles may touch either side.
+
+    ``group`` joins the triangles of one plate or mesh for the contact rule of the module
+    docstring (0 … 62). ``velocity`` translates it; ``surface_velocity`` (in its plane) makes
+    it a conveyor; ``servo`` moves it along its normal ``(b - a) × (c - a)``.
+    """
+    a = _vector(a, f"{name}: vertex a")
+    e1 = _vector(b, f"{name}: vertex b") - a
+    e2 = _vector(c, f"{name}: vertex c") - a
+    cross = np.cross(e1, e2)
+    area2 = float(np.linalg.norm(cross))
+    scale = max(float(np.linalg.norm(e1)), float(np.linalg.norm(e2)))
+    if not (area2 > 1e-12 * scale * scale) or scale == 0.0:
+        raise InputError(f"{name}: vertices {a.tolist()}, {(a + e1).tolist()}, {(a + e2).tolist()}: "
+                         f"allowed three points not on one line")
+    if not (isinstance(group, (int, np.integer)) and 0 <= group < MAX_TRIANGLE_GROUPS):
+        raise InputError(f"{name}: group = {group!r}: allowed an integer 0 … {MAX_TRIANGLE_GROUPS - 1}")
+    n = cross / area2
+    return Wall(TRIANGLE, a, n, 0.0, n, _vector(velocity, f"{name}: velocity"), 0.0, law, servo, name,
+                edges=np.array([e1, e2]), surface_velocity=_surface(surface_velocity, n,
+                                                                     f"{name}: surface_velocity"),
+                group=int(group))
+
+
+def plate(corner, edge_u, edge_v, *, name: str = "plate", group: int = 0, **options) -> list[Wall]:
+    """A rectangle (or parallelogram) ``corner + s edge_u + t edge_v``, 0 ≤ s, t ≤ 1, as two
+    triangles of one group named ``{name}.0`` and ``{name}.1``; ``options`` as for
+    :func:`triangle` (law, velocity, surface_velocity, servo)."""
+    p0 = _vector(corner, f"{name}: corner")
+    u = _vector(edge_u, f"{name}: edge_u")
+    v = _vector(edge_v, f"{name}: edge_v")
+    return [triangle(p0, p0 + u, p0 + u + v, name=f"{name}.0", group=group, **options),
+            triangle(p0, p0 + u + v, p0 + v, name=f"{name}.1", group=group, **options)]
+
+
+def mesh(vertices, faces, *, name: str = "mesh", group: int = 0, **options) -> list[Wall]:
+    """Triangles ``vertices[faces[k]]`` (m; ``faces`` an (M, 3) index array, e.g. from an STL
+    file) of one group, named ``{name}.{k}``; ``options`` as for :func:`triangle`."""
+    vertices = np.asarray(vertices, dtype=float)
+    faces = np.asarray(faces)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+        raise InputError(f"{name}: vertices {vertices.shape}, faces {faces.shape}: allowed (N, 3) and (M, 3)")
+    if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
+        raise InputError(f"{name}: face indices {faces.min()} … {faces.max()}: allowed 0 … {len(vertices) - 1}")
+    return [triangle(*vertices[f], name=f"{name}.{k}", group=group, **options) for k, f in enumerate(faces)]
 
 
 def cylinder(origin, axis, radius: float, *, inside: bool = True, law: ContactLaw | None = None,

@@ -438,6 +438,127 @@ class Scene:
         if row == 0:
             self.law = law
 
+    # ------------------------------------------------------------------ inflow and outflow
+    _PARTICLE_ARRAYS = ("pos", "vel", "omega", "radius", "mass", "inv_mass", "inv_inertia",
+                        "inv_rolling", "kin_group", "row_of", "force", "torque", "body_ref", "_ids")
+
+    @property
+    def identities(self) -> np.ndarray:
+        """A number per particle (caller's order) that stays with it while particles are added
+        and removed: 0 … n-1 for the first ones, then counting on."""
+        if not hasattr(self, "_uid"):
+            self._uid = self._ids.copy()
+            self._next_uid = self.n
+        return self._to_caller(self._uid)
+
+    def add_particles(self, radius, pos, *, density, vel=None, omega=None) -> np.ndarray:
+        """Add free particles between advances (an inflow); they come last in the caller's
+        order. Refused when they would need a smaller time step than the scene's (pass the
+        smallest particle the scene will see, or ``dt``, when building it). Contacts of the
+        particles already there keep their history. Returns the new particles' identities."""
+        radius = np.array(radius, dtype=float).reshape(-1)
+        m = radius.size
+        self.identities  # noqa: B018 (creates them in a scene built before they existed)
+        if m == 0:
+            return np.zeros(0, dtype=np.int64)
+        if not (np.all(np.isfinite(radius)) and radius.min() > 0.0):
+            raise InputError(f"add_particles: radius min {radius.min()!r}: allowed finite numbers > 0")
+        pos = _as_vectors(pos, m, "add_particles: pos")
+        vel = _as_vectors(vel, m, "add_particles: vel")
+        omega = _as_vectors(omega, m, "add_particles: omega")
+        density = np.broadcast_to(np.asarray(density, dtype=float), (m,)).copy()
+        if not (np.all(np.isfinite(density)) and density.min() > 0.0):
+            raise InputError(f"add_particles: density min {density.min()!r}: allowed finite numbers > 0")
+        mass = 4.0 / 3.0 * math.pi * radius**3 * density
+        limit = estimate_time_step(self.laws, radius, mass, max_stress=self.max_stress,
+                                   impact_speed=self.impact_speed).dt_limit
+        if self.dt > limit:
+            raise InputError(f"add_particles: the new particles (smallest radius {radius.min():.3g} m) need "
+                             f"dt <= {limit:.3e} s, the scene runs at {self.dt:.3e} s: allowed particles "
+                             f"the scene's time step was made for (build it with the smallest one, or a dt)")
+        r_max = float(radius.max())
+        if self.n and r_max > float(self.radius.max()):
+            cutoff = 2 * r_max + self.skin
+            for d in range(3):
+                if 0.0 < self.periodic_length[d] < 2 * cutoff:
+                    raise InputError(f"add_particles: radius {r_max:.3g} m: allowed <= {self.periodic_length[d] / 4:.3g} m "
+                                     f"in this periodic box")
+        new = {
+            "pos": pos, "vel": vel, "omega": omega, "radius": radius, "mass": mass,
+            "inv_mass": 1.0 / mass, "inv_inertia": 1.0 / (0.4 * mass * radius**2),
+            "inv_rolling": 1.0 / (1.4 * mass * radius**2), "kin_group": np.full(m, -1, dtype=np.int64),
+            "row_of": np.zeros(m, dtype=np.int64), "force": np.zeros((m, 3)), "torque": np.zeros((m, 3)),
+            "body_ref": np.zeros((m, 3)), "_ids": np.arange(self.n, self.n + m, dtype=np.int64),
+        }
+        for name in self._PARTICLE_ARRAYS:
+            setattr(self, name, np.concatenate([getattr(self, name), new[name]]))
+        uids = np.arange(self._next_uid, self._next_uid + m, dtype=np.int64)
+        self._uid = np.concatenate([self._uid, uids])
+        self._next_uid += m
+        nw = len(self.walls)
+        width = self.history_width
+        self.wall_hist = np.concatenate([self.wall_hist, np.zeros((m * nw, width))])
+        self.wall_in_contact = np.concatenate([self.wall_in_contact, np.zeros(m * nw, dtype=np.uint8)])
+        # the old pair list, extended by empty rows for the new particles, is what the
+        # rebuild carries the history from
+        self.start = np.concatenate([self.start, np.full(m, self.start[-1], dtype=np.int64)])
+        self.n += m
+        self.force_buffer = None
+        self.scratch = None
+        self._rebuild()
+        return uids
+
+    def remove_particles(self, which) -> int:
+        """Remove particles between advances (an outflow, a deletion region): ``which`` is a
+        boolean mask in the caller's order. The others keep their state and contact history
+        and close up in the caller's order. Returns the number removed."""
+        which = np.asarray(which, dtype=bool).reshape(-1)
+        if which.size != self.n:
+            raise InputError(f"remove_particles: mask of {which.size}: allowed one entry per particle ({self.n})")
+        if not which.any():
+            return 0
+        self.identities  # noqa: B018
+        n = self.n
+        keep = ~which[self._ids]  # per internal slot
+        new_slot = np.cumsum(keep) - 1
+        new_caller = np.cumsum(~which) - 1
+        # the pair list, compacted: pairs whose two particles both stay, renumbered
+        count = int(self.start[-1])
+        owner = np.repeat(np.arange(n), np.diff(self.start))
+        partner = self.partner[:count]
+        kept_pair = keep[owner] & keep[partner]
+        n_new = int(keep.sum())
+        owners = new_slot[owner[kept_pair]]
+        start = np.zeros(n_new + 1, dtype=np.int64)
+        np.cumsum(np.bincount(owners, minlength=n_new), out=start[1:])
+        capacity = max(16, self.partner.size)
+        self.partner = np.zeros(capacity, dtype=np.int64)
+        self.partner[: owners.size] = new_slot[partner[kept_pair]]
+        shift = np.zeros((capacity, 3), dtype=np.int8)
+        shift[: owners.size] = self.shift[:count][kept_pair]
+        self.shift = shift
+        hist = np.zeros((capacity, self.history_width))
+        hist[: owners.size] = self.hist[:count][kept_pair]
+        self.hist = hist
+        in_contact = np.zeros(capacity, dtype=np.uint8)
+        in_contact[: owners.size] = self.in_contact[:count][kept_pair]
+        self.in_contact = in_contact
+        self.start = start
+        nw = len(self.walls)
+        if nw:
+            width = self.history_width
+            self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(n, nw, width)[keep].reshape(-1, width))
+            self.wall_in_contact = np.ascontiguousarray(self.wall_in_contact.reshape(n, nw)[keep].reshape(-1))
+        for name in self._PARTICLE_ARRAYS:
+            setattr(self, name, getattr(self, name)[keep])
+        self._ids = new_caller[self._ids]
+        self._uid = self._uid[keep]
+        self.n = n_new
+        self.force_buffer = None
+        self.scratch = None
+        self._rebuild()
+        return int(which.sum())
+
     def contact_count(self) -> int:
         """Particle-particle pairs in contact plus particle-wall contacts."""
         return int(self.in_contact[: self.n_pairs].sum()) + int(self.wall_in_contact.sum())
@@ -471,9 +592,10 @@ class Scene:
         new_of_old = np.empty(n, dtype=np.int64)
         new_of_old[order] = np.arange(n)
         # permute particle arrays into cell order
-        for name in ("pos", "vel", "omega", "radius", "mass", "inv_mass", "inv_inertia",
-                     "inv_rolling", "kin_group", "row_of", "force", "torque", "body_ref", "_ids"):
+        for name in self._PARTICLE_ARRAYS:
             setattr(self, name, getattr(self, name)[order])
+        if hasattr(self, "_uid"):
+            self._uid = self._uid[order]
         nw = len(self.walls)
         if nw:
             width = self.history_width

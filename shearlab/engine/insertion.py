@@ -125,3 +125,18 @@ def insert_spheres(radii, region: str, bounds, *, seed: int = 0, max_attempts: i
     out = np.empty_like(pos)
     out[order] = pos
     return out
+
+
+def place_in_box(radii, box, seed: int, max_attempts: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """As many of ``radii`` as fit (largest first) at non-overlapping positions in the box
+    ``(x0, x1, y0, y1, z0, z1)``: returns the positions (in the order of ``radii``) and a mask
+    of those placed. For an inflow, where a full box is not an error."""
+    radii = np.asarray(radii, dtype=float).reshape(-1)
+    order = np.argsort(-radii, kind="stable")
+    pos, placed = _insert(radii[order], BOX, np.asarray(box, dtype=float).reshape(6), int(seed),
+                          int(max_attempts), 0.0)
+    out = np.empty_like(pos)
+    out[order] = pos
+    mask = np.zeros(radii.size, dtype=bool)
+    mask[order[:placed]] = True
+    return out, mask

@@ -559,6 +559,23 @@ class Scene:
         self._rebuild()
         return int(which.sum())
 
+    def contact_pairs(self) -> pd.DataFrame:
+        """The particle pairs in contact now (caller's order): ``i``, ``j``, ``overlap_m`` and
+        ``adhesive`` (the pair's law has k_adh > 0; see ``clusters``)."""
+        count = int(self.start[-1])
+        owner = np.repeat(np.arange(self.n), np.diff(self.start))
+        touching = self.in_contact[:count].astype(bool)
+        a = owner[touching]
+        b = self.partner[:count][touching]
+        d = self.pos[a] - self.pos[b]
+        if self._periodic is not None:
+            d -= self.shift[:count][touching] * self.periodic_length
+        overlap = self.radius[a] + self.radius[b] - np.linalg.norm(d, axis=1)
+        rows = np.maximum(self.row_of[a], self.row_of[b])
+        k_adh = np.array([getattr(lw, "k_adh", 0.0) for lw in self.laws])
+        adhesive = (k_adh[rows] > 0.0) & (self.law.normal == "mepa")
+        return pd.DataFrame({"i": self._ids[a], "j": self._ids[b], "overlap_m": overlap, "adhesive": adhesive})
+
     def contact_count(self) -> int:
         """Particle-particle pairs in contact plus particle-wall contacts."""
         return int(self.in_contact[: self.n_pairs].sum()) + int(self.wall_in_contact.sum())

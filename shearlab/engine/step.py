@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import prange
 
 from shearlab.engine.jit import kernel
@@ -120,6 +121,20 @@ def closest_on_triangle(px, py, pz, bx, by, bz, cx, cy, cz):
     v = vb * denom
     w = vc * denom
     return v * bx + w * cx, v * by + w * cy, v * bz + w * cz, ON_FACE
+
+
+@kernel
+def triangle_distances(pos, a, b, c):
+    """Distance of each point of ``pos`` to the triangle with vertices a, b, c."""
+    out = np.empty(pos.shape[0])
+    for i in range(pos.shape[0]):
+        px = pos[i, 0] - a[0]
+        py = pos[i, 1] - a[1]
+        pz = pos[i, 2] - a[2]
+        qx, qy, qz, _ = closest_on_triangle(px, py, pz, b[0] - a[0], b[1] - a[1], b[2] - a[2],
+                                            c[0] - a[0], c[1] - a[1], c[2] - a[2])
+        out[i] = math.sqrt((px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2)
+    return out
 
 
 @kernel(parallel=True)
@@ -400,6 +415,8 @@ def advance_kernel(
                             rx = xi - wall_origin[w, 0]
                             ry = yi - wall_origin[w, 1]
                             rz = zi - wall_origin[w, 2]
+                            if abs(rx * wall_normal[w, 0] + ry * wall_normal[w, 1] + rz * wall_normal[w, 2]) >= ri:
+                                continue  # farther from its plane than a radius: no contact
                             qx, qy, qz, where = closest_on_triangle(
                                 rx, ry, rz, wall_edges[w, 0, 0], wall_edges[w, 0, 1], wall_edges[w, 0, 2],
                                 wall_edges[w, 1, 0], wall_edges[w, 1, 1], wall_edges[w, 1, 2])
@@ -428,7 +445,7 @@ def advance_kernel(
                         nx = ex
                         ny = ey
                         nz = ez
-                    elif triangles is not None and kind == TRIANGLE:
+                    elif triangles is not None and kind == TRIANGLE and abs(rx * ex + ry * ey + rz * ez) < ri:
                         qx, qy, qz, where = closest_on_triangle(
                             rx, ry, rz, wall_edges[w, 0, 0], wall_edges[w, 0, 1], wall_edges[w, 0, 2],
                             wall_edges[w, 1, 0], wall_edges[w, 1, 1], wall_edges[w, 1, 2])

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from shearlab.engine import ContactLaw, Scene, mesh, plane, plate, triangle
-from shearlab.engine.step import ON_EDGE, ON_FACE, ON_VERTEX, closest_on_triangle
+from shearlab.engine.step import ON_EDGE, ON_FACE, ON_VERTEX, closest_on_triangle, triangle_distances
 from shearlab.errors import InputError
 
 R = 1e-3
@@ -51,6 +51,11 @@ def test_closest_point_matches_a_brute_force_search():
         assert np.linalg.norm(p - [qx, qy, qz]) == pytest.approx(brute, abs=5e-3)
         assert np.linalg.norm(p - [qx, qy, qz]) <= brute + 1e-12
     assert seen == {ON_FACE, ON_EDGE, ON_VERTEX}
+    # the vectorised form (hold-up on chute plates) gives the same distances, vertex a anywhere
+    points = rng.uniform(-1.0, 2.0, (50, 3))
+    a = np.array([0.2, -0.1, 0.3])
+    brute = [np.min(np.linalg.norm(cloud + a - q, axis=1)) for q in points]
+    assert triangle_distances(points, a, a + b, a + c) == pytest.approx(brute, abs=5e-3)
     # the regions by construction: above the face, beside an edge, beyond a vertex
     assert closest_on_triangle(0.4, 0.3, 1.0, *b, *c)[3] == ON_FACE
     assert closest_on_triangle(0.5, -1.0, 0.0, *b, *c)[3] == ON_EDGE

@@ -22,6 +22,7 @@ def _main() -> None:
 
 
 from shearlab.calibrate_cli import calibrate_command  # noqa: E402
+from shearlab.chute_cli import chute_command  # noqa: E402
 from shearlab.material_cli import validate_command  # noqa: E402
 from shearlab.report.cli_evaluate import evaluate_command  # noqa: E402
 from shearlab.run_cli import run_command  # noqa: E402
@@ -32,3 +33,4 @@ app.command("validate")(validate_command)
 app.command("evaluate")(evaluate_command)
 app.command("study")(study_command)
 app.command("calibrate")(calibrate_command)
+app.command("chute")(chute_command)

@@ -659,6 +659,15 @@ class Material:
             return law
         return law.with_(k_adh=self.k_adh * self.filling_adhesion_fraction)
 
+    def with_stiffness_scale(self, scale: float) -> "Material":
+        """The card with k1, k2 and k_adh all × ``scale`` (the fidelity rule that keeps the
+        pull-off force per contact; see ``shearlab.fidelity``). Other laws are returned as
+        they are."""
+        if scale == 1.0 or self.law != "mepa":
+            return self
+        return self.with_(k1=self.loading_stiffness * scale, k2=self.unloading_stiffness * scale,
+                          k_adh=self.k_adh * scale)
+
     def wall_law(self, kind: str) -> ContactLaw:
         """The particle-wall law: ``'wall'`` (inner and outer cylinders) or ``'base'``/``'lid'``.
 

@@ -127,11 +127,7 @@ def shear_points_frame(stages: list[StageResult], locus: str) -> pd.DataFrame:
 
 def scaled_material(material: Material, fidelity: Fidelity) -> Material:
     """The card with the fidelity's stiffness scaling (k1, k2, k_adh all × scale)."""
-    s = fidelity.stiffness_scale
-    if s == 1.0 or material.law != "mepa":
-        return material
-    return material.with_(k1=material.loading_stiffness * s, k2=material.unloading_stiffness * s,
-                          k_adh=material.k_adh * s)
+    return material.with_stiffness_scale(fidelity.stiffness_scale)
 
 
 def inertial_number(velocity_m_s: float, sigma_pa: float, diameter_m: float, density: float) -> float:

@@ -37,3 +37,19 @@ def read_particles_vtk(path: str | Path) -> dict:
     j = next(k for k, line in enumerate(text) if line.startswith("SCALARS radius"))
     radius = np.array([float(v) for v in text[j + 2:j + 2 + n]])
     return {"pos": pos, "radius": radius}
+
+
+def write_triangles_vtk(path: str | Path, spec) -> Path:
+    """Write a chute scene's plates as triangles (legacy VTK polydata) with cell data
+    ``plate`` (the plate's index in the scene file) and ``belt`` (1 for conveyors)."""
+    path = Path(path)
+    tris = [(k, p.is_belt, t) for k, p in enumerate(spec.plates) for t in p.triangles()]
+    m = len(tris)
+    lines = ["# vtk DataFile Version 3.0", "shearlab walls", "ASCII", "DATASET POLYDATA", f"POINTS {3 * m} double"]
+    for _, _, t in tris:
+        lines += [f"{x:.9g} {y:.9g} {z:.9g}" for x, y, z in t]
+    lines += [f"POLYGONS {m} {4 * m}"] + [f"3 {3 * k} {3 * k + 1} {3 * k + 2}" for k in range(m)]
+    lines += [f"CELL_DATA {m}", "SCALARS plate int 1", "LOOKUP_TABLE default"] + [str(k) for k, _, _ in tris]
+    lines += ["SCALARS belt int 1", "LOOKUP_TABLE default"] + [str(int(b)) for _, b, _ in tris]
+    path.write_text("\n".join(lines) + "\n")
+    return path

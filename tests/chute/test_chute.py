@@ -1,0 +1,127 @@
+"""``shearlab chute`` on a tiny scene: mass balance, belts, outputs, resume, bad scene files."""
+
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from shearlab.chute import ChuteScene, run_chute
+from shearlab.cli import app
+from shearlab.material import Material
+
+CARD = "materials/copper-ore-8mc.yaml"
+TINY = """\
+name: tiny chute
+scene: chute
+duration_s: 0.06
+sample_interval_s: 0.01
+snapshot_interval_s: 0.03
+checkpoint_interval_s: 0.02
+inflow: {box_mm: [-100, -40, -30, 30, 205, 240], mass_rate_kg_s: 0.5, velocity_m_s: [1.0, 0, 0]}
+plates:
+  - {name: feed-belt, corner_mm: [-120, -50, 200], edge_u_mm: [140, 0, 0], edge_v_mm: [0, 100, 0], belt_speed_m_s: 1.0}
+  - {name: hood, corner_mm: [100, -60, 0], edge_u_mm: [0, 120, 0], edge_v_mm: [0, 0, 300]}
+  - {name: receiving-belt, corner_mm: [-50, -80, 0], edge_u_mm: [400, 0, 0], edge_v_mm: [0, 160, 0], belt_speed_m_s: 1.5}
+deletion_boxes_mm:
+  - [300, 500, -200, 200, -50, 300]
+fidelities:
+  quick: {stiffness_scale: 0.001, dt_safety: 0.5}
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("chute")
+    (folder / "tiny.yaml").write_text(TINY)
+    spec = ChuteScene.from_yaml(folder / "tiny.yaml")
+    material = Material.from_yaml(CARD)
+    result = run_chute(material, spec, "quick", out=folder / "run", threads=1)
+    return folder, spec, material, result
+
+
+def test_the_chute_run_balances_its_mass_and_writes_its_outputs(tiny):
+    folder, spec, _, result = tiny
+    rec = result.records
+    assert len(rec) == 6 and rec.time_s.iloc[-1] == pytest.approx(0.06, abs=0.01)
+    # mass in = in the scene + out, to round-off; the inflow delivers its rate within a particle
+    assert np.allclose(rec.inserted_kg, rec.in_scene_kg + rec.removed_kg, rtol=1e-12)
+    particle = 4 / 3 * np.pi * 3.49e-3**3 * Material.from_yaml(CARD).density
+    # what the set rate owes is inserted or still owed (the box was not clear), a few particles
+    assert (rec.inserted_kg + rec.owed_kg).iloc[-1] == pytest.approx(0.5 * rec.time_s.iloc[-1], rel=1e-9)
+    assert rec.owed_kg.max() < 6 * particle
+    assert {"holdup_feed-belt_kg", "holdup_hood_kg", "buildup_hood_kg", "holdup_receiving-belt_kg"} <= set(rec)
+    assert "buildup_feed-belt_kg" not in rec  # belts carry, they do not build up
+    assert rec["holdup_feed-belt_kg"].iloc[-1] > 0  # the ore landed on the feed belt
+    physics = result.facts["physics"]
+    assert physics["triangles"] and physics["conveyors"] and not physics["cylinders"] and not physics["periodic"]
+    out = folder / "run"
+    for name in ("report.pdf", "flow.csv", "clusters.csv", "run.json", "flow.png", "snapshots/walls.vtk",
+                 "snapshots/particles_00003.vtk", "snapshots/particles_00006.vtk"):
+        assert (out / name).exists(), name
+    assert pd.read_csv(out / "flow.csv").shape == rec.shape
+    clusters = pd.read_csv(out / "clusters.csv")
+    assert set(clusters.time_s.round(3)) == {0.03, 0.06}
+    last = clusters[clusters.time_s == clusters.time_s.max()]
+    assert last.particles.sum() == rec.particles.iloc[-1]  # every particle in exactly one cluster
+
+
+def test_the_feed_belt_carries_the_ore_at_its_speed(tiny):
+    _, _, _, result = tiny
+    final = result.final
+    on_belt = final[(final.z_m > 0.2) & (final.z_m < 0.21) & (final.x_m < 0.0)]
+    assert len(on_belt) > 5
+    # inserted at the belt speed, landing on the belt moving at it: carried at 1 m/s
+    assert np.median(on_belt.speed_m_s) == pytest.approx(1.0, rel=0.05)
+
+
+def test_a_killed_chute_run_resumes_to_the_same_records(tiny):
+    folder, spec, material, result = tiny
+
+    class Killed(Exception):
+        pass
+
+    def kill_after_three(fraction, row):
+        if fraction >= 0.5 - 1e-9:
+            raise Killed
+
+    out = folder / "killed"
+    with pytest.raises(Killed):
+        run_chute(material, spec, "quick", out=out, threads=1, progress=kill_after_three)
+    resumed = run_chute(material, spec, "quick", out=out, threads=1, resume=True)
+    pd.testing.assert_frame_equal(resumed.records, result.records, rtol=1e-12)
+
+
+@pytest.mark.parametrize("change, message", [
+    ("scene: chute\n", "scene = None: allowed 'chute'"),
+    ("duration_s: 0.06\n", "duration_s = (missing)"),
+    ("[300, 500, -200, 200, -50, 300]", "deletion_boxes_mm[0] = [300, 500, -200, 200, -50]"),
+    ("edge_v_mm: [0, 0, 300]", "plates[1].edge_v_mm = [0, 0, 300, 1]: allowed a list of 3 finite numbers"),
+    ("belt_speed_m_s: 1.5}", "plates[2].belt_speed_m_s = 'fast': allowed a number in [-50, 50]"),
+])
+def test_bad_scene_files_get_one_line_and_exit_2(tmp_path, change, message):
+    bad = {
+        "scene: chute\n": TINY.replace("scene: chute\n", ""),
+        "duration_s: 0.06\n": TINY.replace("duration_s: 0.06\n", ""),
+        "[300, 500, -200, 200, -50, 300]": TINY.replace("[300, 500, -200, 200, -50, 300]", "[300, 500, -200, 200, -50]"),
+        "edge_v_mm: [0, 0, 300]": TINY.replace("edge_v_mm: [0, 0, 300]", "edge_v_mm: [0, 0, 300, 1]"),
+        "belt_speed_m_s: 1.5}": TINY.replace("belt_speed_m_s: 1.5}", "belt_speed_m_s: fast}"),
+    }[change]
+    path = tmp_path / "bad.yaml"
+    path.write_text(bad)
+    result = CliRunner().invoke(app, ["chute", CARD, "--scene", str(path), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and str(path) in lines[0]
+    assert message in lines[0]
+    assert not (tmp_path / "o").exists()  # nothing half-written
+
+
+def test_an_unknown_fidelity_is_refused(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    result = CliRunner().invoke(app, ["chute", CARD, "--scene", str(path), "--fidelity", "fine"])
+    assert result.exit_code == 2 and "fidelity = 'fine': allowed one of the scene file's fidelities: quick" in result.output

@@ -17,8 +17,11 @@ $(STAMP): $(PY) pyproject.toml
 demo: $(STAMP)
 	$(PY) -m shearlab run materials/copper-ore-8mc.yaml --protocol protocols/demo.yaml --fidelity quick --jobs 2 --out reports/demo-copper-ore-8mc
 
+# Two pytest workers with one engine thread each (two OpenMP threads per process beside a
+# busy one spin at barriers: 80-250x slower, measured); the two-thread tests run after, alone.
 test: $(STAMP)
-	$(PY) -m pytest -q --durations=15
+	NUMBA_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadfile -m "not two_threads" --durations=15
+	$(PY) -m pytest -q -m two_threads
 
 bench: $(STAMP)
 	$(PY) bench/engine.py --quick

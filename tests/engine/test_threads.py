@@ -8,7 +8,8 @@ import pytest
 
 from shearlab.engine import ContactLaw, Scene, plane
 
-pytestmark = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 threads")
+pytestmark = [pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 threads"),
+              pytest.mark.two_threads]
 
 
 def dense_bed(threads):

@@ -21,8 +21,10 @@ BOUNDS = {"k_adh": (1e6, 1e8)}
 
 @pytest.fixture(scope="module")
 def calibrated(finished_run, test_material, tmp_path_factory):
-    """The machinery on the tiny cell: the finished run's τc (k_adh 1e7, seed 3) as the target,
-    two search runs from k_adh 3e6 with the same seed, one replica.
+    """The machinery on the tiny cell with real runs: the finished run's τc (k_adh 1e7, seed 3)
+    as the target, one search run from k_adh 3e6 with the same seed, one replica. (The search
+    itself, the best of several runs, seed averaging and the uncertainty are tested on known
+    responses in ``test_calibrate_search.py``.)
 
     The tiny cell cannot test that k_adh is *recovered*: its τc is noise. Measured at seed 3:
     τc 0.08, 1.3, 2.5, 2.3, 2.6, 4.0, 5.0 kPa at k_adh 0, 3e6, 1e7, 2e7, 4e7, 5e7, 8e7 with one
@@ -35,7 +37,7 @@ def calibrated(finished_run, test_material, tmp_path_factory):
     start = test_material.with_(**START)
     out = tmp_path_factory.mktemp("calibrate")
     params = parameters_for(start, ["k_adh"], BOUNDS)
-    cal = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=out, max_evaluations=2,
+    cal = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=out, max_evaluations=1,
                     replicas=1, seed=3, relative=0.10)
     return cal, out
 
@@ -44,7 +46,7 @@ def test_calibration_keeps_the_best_run_and_states_its_noise(calibrated):
     cal, out = calibrated
     log = pd.read_csv(out / "evaluations.csv")
     search = log[log.role == "search"]
-    assert len(search) <= 2 and search.seed.eq(3).all()
+    assert len(search) == 1 and search.seed.eq(3).all()
     best = search.loc[search.r_tau_c_kpa.abs().idxmin()]
     assert cal.parameters["k_adh"] == pytest.approx(best.k_adh)
     assert cal.converged == (abs(best.r_tau_c_kpa) <= 1.0)
@@ -79,7 +81,7 @@ def test_a_restarted_calibration_reuses_its_runs(calibrated, test_material):
     before = pd.read_csv(out / "evaluations.csv")
     start = test_material.with_(**START)
     params = parameters_for(start, ["k_adh"], BOUNDS)
-    again = calibrate(start, small_test(), cal.target, params, TEST_FIDELITY, out=out, max_evaluations=2,
+    again = calibrate(start, small_test(), cal.target, params, TEST_FIDELITY, out=out, max_evaluations=1,
                       replicas=1, seed=3, relative=0.10)
     assert again.parameters == cal.parameters
     assert len(pd.read_csv(out / "evaluations.csv")) == len(before)  # nothing recomputed

@@ -251,7 +251,7 @@ def plate_loads(scene, spec: ChuteScene) -> dict:
         return out
     pos = np.ascontiguousarray(scene.positions)
     r = scene.radii
-    mass = scene._to_caller(scene.mass)
+    mass = scene.masses
     speed = np.linalg.norm(scene.velocities, axis=1)
     for p in spec.plates:
         touching = np.zeros(scene.n, dtype=bool)
@@ -269,7 +269,7 @@ def cluster_summary(scene, density: float) -> pd.DataFrame:
     if scene.n == 0:
         return cluster_table([], [], density)
     labels = scene_clusters(scene)
-    return cluster_table(labels, scene._to_caller(scene.mass), density)
+    return cluster_table(labels, scene.masses, density)
 
 
 # ---- running -----------------------------------------------------------------------------------
@@ -345,7 +345,7 @@ def run_chute(material: Material, spec: ChuteScene, fidelity: str = "quick", *, 
         removed = sum(d.apply(scene) for d in deletions)
         row = {"time_s": scene.time, "particles": scene.n, "inserted_kg": inflow.inserted_kg,
                "removed_kg": sum(d.removed_kg for d in deletions), "removed_now_kg": removed,
-               "in_scene_kg": float(scene._to_caller(scene.mass).sum()) if scene.n else 0.0,
+               "in_scene_kg": float(scene.masses.sum()) if scene.n else 0.0,
                "owed_kg": inflow.owed_kg, **plate_loads(scene, spec)}
         state["rows"].append(row)
         if k % per_snapshot == 0 or k == n_samples:

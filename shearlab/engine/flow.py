@@ -124,7 +124,7 @@ class Deletion:
         gone = _inside(scene.positions, np.array(self.box)) & (scene._to_caller(scene.kin_group) < 0)
         if not gone.any():
             return 0.0
-        mass = float(scene._to_caller(scene.mass)[gone].sum())
+        mass = float(scene.masses[gone].sum())
         scene.remove_particles(gone)
         self.removed_kg += mass
         self.removed += int(gone.sum())

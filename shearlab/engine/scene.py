@@ -361,6 +361,11 @@ class Scene:
     def radii(self) -> np.ndarray:
         return self._to_caller(self.radius)
 
+    @property
+    def masses(self) -> np.ndarray:
+        """Particle masses (kg), caller's order."""
+        return self._to_caller(self.mass)
+
     def kinetic_energy(self) -> float:
         """Translational plus rotational kinetic energy of the free particles (J)."""
         v = self.velocities
@@ -446,10 +451,13 @@ class Scene:
     def identities(self) -> np.ndarray:
         """A number per particle (caller's order) that stays with it while particles are added
         and removed: 0 … n-1 for the first ones, then counting on."""
-        if not hasattr(self, "_uid"):
+        self._ensure_identities()
+        return self._to_caller(self._uid)
+
+    def _ensure_identities(self) -> None:
+        if not hasattr(self, "_uid"):  # made on first use (and in scenes pickled before them)
             self._uid = self._ids.copy()
             self._next_uid = self.n
-        return self._to_caller(self._uid)
 
     def add_particles(self, radius, pos, *, density, vel=None, omega=None) -> np.ndarray:
         """Add free particles between advances (an inflow); they come last in the caller's
@@ -458,7 +466,7 @@ class Scene:
         particles already there keep their history. Returns the new particles' identities."""
         radius = np.array(radius, dtype=float).reshape(-1)
         m = radius.size
-        self.identities  # noqa: B018 (creates them in a scene built before they existed)
+        self._ensure_identities()
         if m == 0:
             return np.zeros(0, dtype=np.int64)
         if not (np.all(np.isfinite(radius)) and radius.min() > 0.0):
@@ -517,7 +525,7 @@ class Scene:
             raise InputError(f"remove_particles: mask of {which.size}: allowed one entry per particle ({self.n})")
         if not which.any():
             return 0
-        self.identities  # noqa: B018
+        self._ensure_identities()
         n = self.n
         keep = ~which[self._ids]  # per internal slot
         new_slot = np.cumsum(keep) - 1
@@ -572,7 +580,7 @@ class Scene:
             d -= self.shift[:count][touching] * self.periodic_length
         overlap = self.radius[a] + self.radius[b] - np.linalg.norm(d, axis=1)
         rows = np.maximum(self.row_of[a], self.row_of[b])
-        k_adh = np.array([getattr(lw, "k_adh", 0.0) for lw in self.laws])
+        k_adh = np.array([lw.k_adh for lw in self.laws])
         adhesive = (k_adh[rows] > 0.0) & (self.law.normal == "mepa")
         return pd.DataFrame({"i": self._ids[a], "j": self._ids[b], "overlap_m": overlap, "adhesive": adhesive})
 

@@ -6,10 +6,13 @@ mm, two triangles each; a plate with ``belt_speed_m_s`` is a conveyor moving alo
 fidelities. The scene compiles only what it needs: triangles and conveyors, no cylinders,
 no servo, no periodic images.
 
-Laws: particle-particle from the card; belts use the card's base friction
-(``Material.wall_law('base')``), the other plates its wall friction (``wall_law('wall')``),
-both with the card's wall adhesion fraction (0 by default: ore does not stick to steel in the
-model unless the card says so; build-up is then ore held on ore held by friction).
+Laws: particle-particle from the card. The plates are the chute's, not the ring shear
+cell's, so the scene file gives their friction: ``walls.plate_friction`` (liners, hood,
+spoon, skirts) and ``walls.belt_friction``, and ``walls.adhesion_fraction`` (k_adh of ore on
+the plates as a fraction of the card's); each defaults to the card's (wall friction, base
+friction, wall adhesion fraction). The card's ``walls`` section describes the ring shear
+cell, whose cylinder walls the seed makes frictionless: a chute with those would have no
+friction at all.
 
 Recorded every ``sample_interval_s``: mass inserted and removed (cumulative, kg), mass in the
 scene, and per plate the hold-up (mass of particles touching it: centre within 1.05 radii)
@@ -25,7 +28,7 @@ import math
 import os
 import pickle
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -102,6 +105,9 @@ class ChuteScene:
     plates: tuple
     deletion_boxes_m: tuple
     fidelities: dict = field(default_factory=dict)
+    plate_friction: float | None = None  # None: the card's
+    belt_friction: float | None = None
+    adhesion_fraction: float | None = None
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> ChuteScene:
@@ -112,7 +118,7 @@ class ChuteScene:
             raise _fail(src, "(file)", type(data).__name__, "a mapping of scene fields")
         known = {"name", "scene", "duration_s", "sample_interval_s", "snapshot_interval_s",
                  "checkpoint_interval_s", "build_up_speed_m_s", "inflow", "plates", "deletion_boxes_mm",
-                 "fidelities"}
+                 "fidelities", "walls"}
         for key in data:
             if key not in known:
                 raise _fail(src, key, data[key], "one of the fields " + ", ".join(sorted(known)))
@@ -173,6 +179,14 @@ class ChuteScene:
             if not np.all(bb[1::2] > bb[0::2]):
                 raise _fail(src, f"deletion_boxes_mm[{k}]", b, "[x0, x1, y0, y1, z0, z1] with x0 < x1, y0 < y1, z0 < z1")
             boxes.append(tuple(bb))
+        walls = data.get("walls") or {}
+        if not isinstance(walls, dict):
+            raise _fail(src, "walls", walls, "a mapping of plate_friction, belt_friction, adhesion_fraction")
+        for key in walls:
+            if key not in ("plate_friction", "belt_friction", "adhesion_fraction"):
+                raise _fail(src, f"walls.{key}", walls[key], "one of plate_friction, belt_friction, adhesion_fraction")
+        wall_values = {key: None if walls.get(key) is None else _number(src, f"walls.{key}", walls[key], 0.0, high)
+                       for key, high in (("plate_friction", 5.0), ("belt_friction", 5.0), ("adhesion_fraction", 10.0))}
         fids = {}
         for fname, knobs in (data.get("fidelities") or {}).items():
             where = f"fidelities.{fname}"
@@ -186,7 +200,7 @@ class ChuteScene:
                 _number(src, f"{where}.dt_safety", knobs.get("dt_safety", 0.5), 1e-3, 1.0),
                 None if knobs.get("duration_s") is None else _number(src, f"{where}.duration_s", knobs["duration_s"], 1e-4, 100.0))
         return cls(str(data.get("name", path.stem)), src, duration, sample, snapshot, checkpoint, build_up,
-                   tuple(box), rate, tuple(velocity), tuple(parsed), tuple(boxes), fids)
+                   tuple(box), rate, tuple(velocity), tuple(parsed), tuple(boxes), fids, **wall_values)
 
     def fidelity(self, name: str) -> ChuteFidelity:
         if name not in self.fidelities:
@@ -204,8 +218,16 @@ def build_scene(spec: ChuteScene, material: Material, fidelity: ChuteFidelity, s
     sim = material.with_stiffness_scale(fidelity.stiffness_scale)
     law = sim.contact_law()
     walls = []
+    plate_laws = {}
+    for kind, friction in (("base", spec.belt_friction), ("wall", spec.plate_friction)):
+        wl = sim.wall_law(kind)
+        if friction is not None:
+            wl = wl.with_(mu_s=friction)
+        if spec.adhesion_fraction is not None and sim.law == "mepa":
+            wl = wl.with_(k_adh=sim.k_adh * spec.adhesion_fraction)
+        plate_laws[kind] = wl.with_(source=f"{spec.source}: {'belts' if kind == 'base' else 'plates'}")
     for group, plate in enumerate(spec.plates):
-        wall_law = sim.wall_law("base" if plate.is_belt else "wall")
+        wall_law = plate_laws["base" if plate.is_belt else "wall"]
         surface = None
         if plate.is_belt:
             u = np.array(plate.edge_u_m)
@@ -310,8 +332,8 @@ def run_chute(material: Material, spec: ChuteScene, fidelity: str = "quick", *, 
     duration = fid.duration_s or spec.duration_s
     out = Path(out) if out is not None else None
     checkpoint = out / "checkpoint.pkl" if out is not None else None
-    identity = json.dumps({"card": material.to_dict(), "scene": spec.source, "fidelity": fid.__dict__,
-                           "plates": [p.__dict__ for p in spec.plates], "seed": seed}, sort_keys=True, default=str)
+    identity = json.dumps({"card": material.to_dict(), "scene": asdict(spec), "fidelity": fid.__dict__, "seed": seed},
+                          sort_keys=True, default=str)
     state = None
     if resume and checkpoint is not None and checkpoint.exists():
         with open(checkpoint, "rb") as fh:
@@ -368,6 +390,8 @@ def run_chute(material: Material, spec: ChuteScene, fidelity: str = "quick", *, 
         "duration_s": duration, "dt_s": scene.dt, "steps": int(scene.step_count), "particle_steps": state["particle_steps"],
         "wall_time_s": state["wall_s"], "particles_inserted": inflow.inserted, "physics": physics,
         "mass_rate_set_kg_s": spec.mass_rate_kg_s,
+        "wall_laws": {name: {"mu_s": w.law.mu_s, "mu_r": w.law.mu_r, "k_adh": w.law.k_adh}
+                      for name, w in ((w.name.rsplit(".", 1)[0], w) for w in scene.walls)},
         "plates_m": [_outline(p) for p in spec.plates],
         "error_estimate": "none measured yet for the chute's fidelities",
     }

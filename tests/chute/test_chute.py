@@ -21,6 +21,7 @@ duration_s: 0.06
 sample_interval_s: 0.01
 snapshot_interval_s: 0.03
 checkpoint_interval_s: 0.02
+walls: {plate_friction: 0.5}
 inflow: {box_mm: [-100, -40, -30, 30, 205, 240], mass_rate_kg_s: 0.5, velocity_m_s: [1.0, 0, 0]}
 plates:
   - {name: feed-belt, corner_mm: [-120, -50, 200], edge_u_mm: [140, 0, 0], edge_v_mm: [0, 100, 0], belt_speed_m_s: 1.0}
@@ -56,6 +57,8 @@ def test_the_chute_run_balances_its_mass_and_writes_its_outputs(tiny):
     assert {"holdup_feed-belt_kg", "holdup_hood_kg", "buildup_hood_kg", "holdup_receiving-belt_kg"} <= set(rec)
     assert "buildup_feed-belt_kg" not in rec  # belts carry, they do not build up
     assert rec["holdup_feed-belt_kg"].iloc[-1] > 0  # the ore landed on the feed belt
+    # the scene's wall friction, not the card's frictionless ring-shear cylinders
+    assert result.facts["wall_laws"]["hood"]["mu_s"] == 0.5 and result.facts["wall_laws"]["feed-belt"]["mu_s"] == 0.7
     physics = result.facts["physics"]
     assert physics["triangles"] and physics["conveyors"] and not physics["cylinders"] and not physics["periodic"]
     out = folder / "run"
@@ -101,6 +104,7 @@ def test_a_killed_chute_run_resumes_to_the_same_records(tiny):
     ("[300, 500, -200, 200, -50, 300]", "deletion_boxes_mm[0] = [300, 500, -200, 200, -50]"),
     ("edge_v_mm: [0, 0, 300]", "plates[1].edge_v_mm = [0, 0, 300, 1]: allowed a list of 3 finite numbers"),
     ("belt_speed_m_s: 1.5}", "plates[2].belt_speed_m_s = 'fast': allowed a number in [-50, 50]"),
+    ("walls: {plate_friction: 0.5}", "walls.plate_friction = -0.5: allowed a number in [0, 5]"),
 ])
 def test_bad_scene_files_get_one_line_and_exit_2(tmp_path, change, message):
     bad = {
@@ -109,6 +113,7 @@ def test_bad_scene_files_get_one_line_and_exit_2(tmp_path, change, message):
         "[300, 500, -200, 200, -50, 300]": TINY.replace("[300, 500, -200, 200, -50, 300]", "[300, 500, -200, 200, -50]"),
         "edge_v_mm: [0, 0, 300]": TINY.replace("edge_v_mm: [0, 0, 300]", "edge_v_mm: [0, 0, 300, 1]"),
         "belt_speed_m_s: 1.5}": TINY.replace("belt_speed_m_s: 1.5}", "belt_speed_m_s: fast}"),
+        "walls: {plate_friction: 0.5}": TINY.replace("plate_friction: 0.5", "plate_friction: -0.5"),
     }[change]
     path = tmp_path / "bad.yaml"
     path.write_text(bad)

@@ -51,9 +51,22 @@ def _facts_page(result) -> Figure:
             f"mass balance: inserted − removed − in scene = "
             f"{last.inserted_kg - last.removed_kg - last.in_scene_kg:.2e} kg",
         ]
+    if len(rec):
+        lines.append("per plate: hold-up at the end / build-up at the end / largest build-up in the second half [kg]")
+        for row in plate_summary(rec):
+            lines.append(f"  {row['plate']:<18} {row['holdup_end_kg']:8.4f}" + (
+                f" / {row['buildup_end_kg']:8.4f} / {row['buildup_max_second_half_kg']:8.4f}"
+                if "buildup_end_kg" in row else "   (belt)"))
+    cl = result.clusters
+    if len(cl):
+        last = cl[cl.time_s == cl.time_s.max()]
+        multi = last[last.particles >= 2]
+        lines.append(f"agglomerates at the end: {len(multi)} clusters of 2 or more particles holding "
+                     f"{multi.mass_kg.sum() / max(last.mass_kg.sum(), 1e-300):.3f} of the mass; the largest "
+                     f"{int(last.particles.max())} particles ({last.equivalent_radius_mm.max():.1f} mm)")
     for k, line in enumerate(lines):
-        fig.text(0.08, 0.91 - 0.022 * k, line, fontsize=7.5, family="monospace")
-    ax = fig.add_axes([0.12, 0.1, 0.8, 0.5])
+        fig.text(0.08, 0.91 - 0.02 * k, line, fontsize=7, family="monospace")
+    ax = fig.add_axes([0.12, 0.08, 0.8, 0.4])
     if len(rec):
         ax.plot(rec.time_s, _rate(rec, "inserted_kg"), label="in (inflow)")
         ax.plot(rec.time_s, _rate(rec, "removed_kg"), label="out (deleted off the belt)")
@@ -66,15 +79,33 @@ def _facts_page(result) -> Figure:
     return fig
 
 
+def _plates(records) -> list[str]:
+    return [c[len("holdup_"):-3] for c in records.columns if c.startswith("holdup_")]
+
+
+def plate_summary(records) -> list[dict]:
+    """Per plate: hold-up at the end, and build-up at the end and its largest value over the
+    second half of the run (kg)."""
+    half = records[records.time_s >= 0.5 * records.time_s.max()]
+    rows = []
+    for name in _plates(records):
+        row = {"plate": name, "holdup_end_kg": float(records[f"holdup_{name}_kg"].iloc[-1])}
+        if f"buildup_{name}_kg" in records:
+            row["buildup_end_kg"] = float(records[f"buildup_{name}_kg"].iloc[-1])
+            row["buildup_max_second_half_kg"] = float(half[f"buildup_{name}_kg"].max())
+        rows.append(row)
+    return rows
+
+
 def _plates_page(result) -> Figure:
     rec = result.records
     fig = Figure(figsize=A4)
     ax1 = fig.add_axes([0.12, 0.56, 0.8, 0.36])
     ax2 = fig.add_axes([0.12, 0.1, 0.8, 0.36])
-    for col in [c for c in rec.columns if c.startswith("holdup_")]:
-        ax1.plot(rec.time_s, rec[col], label=col[len("holdup_"):-3])
-    for col in [c for c in rec.columns if c.startswith("buildup_")]:
-        ax2.plot(rec.time_s, rec[col], label=col[len("buildup_"):-3])
+    for k, name in enumerate(_plates(rec)):  # one colour per plate on both panels
+        ax1.plot(rec.time_s, rec[f"holdup_{name}_kg"], color=f"C{k % 10}", label=name)
+        if f"buildup_{name}_kg" in rec:
+            ax2.plot(rec.time_s, rec[f"buildup_{name}_kg"], color=f"C{k % 10}", label=name)
     ax1.set_title("hold-up: mass touching each plate [kg]", fontsize=10)
     ax2.set_title(f"build-up: of it, slower than the build-up speed, on plates that are not belts [kg]", fontsize=10)
     for ax in (ax1, ax2):
@@ -129,6 +160,12 @@ def _views_page(result) -> Figure:
         points = ax1.scatter(final.x_m, final.z_m, s=1.5, c=final.speed_m_s, cmap="viridis")
         fig.colorbar(points, ax=ax1, label="speed [m/s]", shrink=0.7)
         ax2.scatter(final.x_m, final.y_m, s=1.5, color="C1")
+    elif result.out is not None and sorted((result.out / "snapshots").glob("particles_*.vtk")):
+        from shearlab.vtk import read_particles_vtk  # a report redrawn from a finished run's files
+
+        pos = read_particles_vtk(sorted((result.out / "snapshots").glob("particles_*.vtk"))[-1])["pos"]
+        ax1.scatter(pos[:, 0], pos[:, 2], s=1.5, color="C0")
+        ax2.scatter(pos[:, 0], pos[:, 1], s=1.5, color="C1")
     ax1.set_title(f"side view (x–z) at the end, t = {result.facts['duration_s']:.3g} s", fontsize=9)
     ax2.set_title("top view (x–y)", fontsize=9)
     for ax in (ax1, ax2):

@@ -138,8 +138,9 @@ def inertial_number(velocity_m_s: float, sigma_pa: float, diameter_m: float, den
 
 def _run_knobs(fidelity_dict: dict) -> dict:
     """The fidelity knobs that change a run: not where the fidelity file lies, nor its
-    replica count (a study's knob)."""
-    return {k: v for k, v in fidelity_dict.items() if k not in ("replicas", "source")}
+    replica count (a study's knob), nor the engine threads (round-off only: a run killed on
+    two threads may resume on one, e.g. beside other runs)."""
+    return {k: v for k, v in fidelity_dict.items() if k not in ("replicas", "source", "threads")}
 
 
 def _identity(test, material, cell, fidelity, seed) -> str:

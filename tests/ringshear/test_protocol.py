@@ -250,3 +250,18 @@ def test_checkpoints_from_before_the_identity_lost_the_fidelity_path_still_resum
     assert _same_identity(json.dumps(old), now)
     assert not _same_identity(_identity(test, test_material, TEST_CELL, TEST_FIDELITY, 4), now)
     assert not _same_identity(None, now) and not _same_identity("not json", now)
+
+
+def test_a_run_may_resume_on_another_thread_count(test_material):
+    """Threads change a run only by round-off: a run killed on two threads resumes on one
+    (beside other runs) and the other way round."""
+    from dataclasses import replace
+
+    from shearlab.run import _identity, _same_identity
+
+    test = small_test()
+    one = _identity(test, test_material, TEST_FIDELITY.cell, replace(TEST_FIDELITY, threads=1), 3)
+    two = _identity(test, test_material, TEST_FIDELITY.cell, replace(TEST_FIDELITY, threads=2), 3)
+    assert _same_identity(two, one)
+    other_seed = _identity(test, test_material, TEST_FIDELITY.cell, TEST_FIDELITY, 4)
+    assert not _same_identity(other_seed, one)

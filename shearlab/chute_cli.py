@@ -24,7 +24,11 @@ def chute_command(
     from shearlab.chute import DEFAULT_SCENE, ChuteScene, run_chute
     from shearlab.material import Material
 
-    scene = scene or DEFAULT_SCENE
+    if scene is None:  # shown relative to where the user stands, as the card is
+        try:
+            scene = DEFAULT_SCENE.relative_to(Path.cwd())
+        except ValueError:
+            scene = DEFAULT_SCENE
     out = out or Path("runs") / f"chute-{card.stem}-{fidelity}"
     try:
         material = Material.from_yaml(card)

@@ -97,11 +97,14 @@ def plate_summary(records) -> list[dict]:
     return rows
 
 
+def _two_panels() -> tuple[Figure, object, object]:
+    fig = Figure(figsize=A4)
+    return fig, fig.add_axes([0.12, 0.56, 0.8, 0.36]), fig.add_axes([0.12, 0.1, 0.8, 0.36])
+
+
 def _plates_page(result) -> Figure:
     rec = result.records
-    fig = Figure(figsize=A4)
-    ax1 = fig.add_axes([0.12, 0.56, 0.8, 0.36])
-    ax2 = fig.add_axes([0.12, 0.1, 0.8, 0.36])
+    fig, ax1, ax2 = _two_panels()
     for k, name in enumerate(_plates(rec)):  # one colour per plate on both panels
         ax1.plot(rec.time_s, rec[f"holdup_{name}_kg"], color=f"C{k % 10}", label=name)
         if f"buildup_{name}_kg" in rec:
@@ -119,9 +122,7 @@ def _plates_page(result) -> Figure:
 
 def _clusters_page(result) -> Figure:
     cl = result.clusters
-    fig = Figure(figsize=A4)
-    ax1 = fig.add_axes([0.12, 0.56, 0.8, 0.36])
-    ax2 = fig.add_axes([0.12, 0.1, 0.8, 0.36])
+    fig, ax1, ax2 = _two_panels()
     if len(cl):
         t_last = cl.time_s.max()
         last = cl[cl.time_s == t_last]
@@ -134,8 +135,8 @@ def _clusters_page(result) -> Figure:
                       f"particles {singles:.3f}; largest {int(sizes.max())} particles", fontsize=9)
         by_time = cl.groupby("time_s")
         ax2.plot(by_time.particles.max().index, by_time.particles.max().values, "o-", label="largest cluster")
-        ax2.plot(by_time.particles.apply(lambda s: (s >= 2).sum()).index,
-                 by_time.particles.apply(lambda s: (s >= 2).sum()).values, "s-", label="clusters of ≥ 2")
+        multi = by_time.particles.apply(lambda s: (s >= 2).sum())
+        ax2.plot(multi.index, multi.values, "s-", label="clusters of ≥ 2")
         ax2.legend(fontsize=8)
     ax1.set_xlabel("particles per cluster")
     ax1.set_ylabel("mass [kg]")

@@ -6,8 +6,12 @@ The numbers it gives are not a material's flow properties; the tests check the m
 
 from __future__ import annotations
 
+import fcntl
+import os
 import pickle
+import shutil
 from pathlib import Path
+from typing import Callable
 
 import pytest
 import yaml
@@ -36,9 +40,11 @@ TEST_CARD = {
 TEST_CELL = RingShearCell(inner_radius_m=0.02, outer_radius_m=0.045, fill_height_m=0.012,
                           bar_count=10, name="test")
 
+# one engine thread: runs of the tiny cell repeat bit for bit however pytest is started, so
+# tests may compare a run with another (thread counts are tested in tests/engine/test_threads.py)
 TEST_FIDELITY = Fidelity(name="test", cell=TEST_CELL, stiffness_scale=1.0, shear_velocity_mm_s=100.0,
-                         dt_safety=0.5, servo_speed_mm_s=100.0, sample_displacement_mm=0.2,
-                         steady_tolerance=0.1)
+                         dt_safety=0.5, servo_speed_mm_s=300.0, sample_displacement_mm=0.2,
+                         steady_tolerance=0.1, threads=1)
 
 FAST_STAGES = {
     "fill": {"max_time_s": 0.15, "check_every_s": 0.01},
@@ -63,17 +69,44 @@ def test_material(tmp_path_factory) -> Material:
     return Material.from_yaml(path)
 
 
-def small_test(mode: str = "saved-preshear") -> YieldLocusTest:
+def small_test(mode: str = "saved-preshear", stages: dict = FAST_STAGES) -> YieldLocusTest:
     return YieldLocusTest(sigma_pre_kpa=10.0, sigma_sh_fractions=(0.3, 0.5, 0.7), mode=mode,
-                          stage_options=FAST_STAGES, name="test locus")
+                          stage_options=stages, name="test locus")
+
+
+def computed_once(tmp_path_factory, name: str, compute: Callable[[Path], object]):
+    """``compute(folder)`` made once per pytest session, also across pytest-xdist workers.
+
+    The first worker to ask computes it under a file lock in the session's shared temporary
+    folder and pickles it there; the others wait for the lock and load the pickle. A folder
+    left half-made by a worker that failed is made again.
+    """
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # pytest-N/, shared by popen-gw0, popen-gw1, ...
+    folder, done = base / name, base / f"{name}.pkl"
+    with open(base / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if done.exists():
+            with open(done, "rb") as handle:
+                return pickle.load(handle)
+        shutil.rmtree(folder, ignore_errors=True)
+        folder.mkdir()
+        value = compute(folder)
+        with open(done.with_suffix(".tmp"), "wb") as handle:
+            pickle.dump(value, handle)
+        done.with_suffix(".tmp").rename(done)
+        return value
 
 
 @pytest.fixture(scope="session")
 def finished_run(test_material, tmp_path_factory):
-    """One small saved-preshear locus run to the end with outputs (shared by many tests)."""
-    out = tmp_path_factory.mktemp("run")
-    result = small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3)
-    return result, out
+    """One small saved-preshear locus run to the end with outputs (shared by many tests and
+    by the pytest workers; tests read its folder, they do not write in it)."""
+    def run(out: Path):
+        return small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3), out
+
+    return computed_once(tmp_path_factory, "finished-run", run)
 
 
 def checkpoint_through_preshear(run_dir: Path, new_dir: Path) -> Path:

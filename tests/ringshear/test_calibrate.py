@@ -13,7 +13,7 @@ from shearlab.calibrate import CalibrationTarget, calibrate, parameters_for
 from shearlab.cli import app
 from shearlab.material import Material
 
-from .conftest import TEST_FIDELITY, small_test
+from .conftest import SHORT_STAGES, TEST_FIDELITY, small_test
 
 START = {"k_adh": 3e6}
 BOUNDS = {"k_adh": (1e6, 1e8)}
@@ -24,9 +24,10 @@ def calibrated(finished_run, test_material, tmp_path_factory):
     """The machinery on the tiny cell with real runs: the finished run's τc (k_adh 1e7, seed 3)
     as the target, one search run from k_adh 3e6 with the same seed, one replica. (The search
     itself, the best of several runs, seed averaging and the uncertainty are tested on known
-    responses in ``test_calibrate_search.py``.)
+    responses in ``test_calibrate_search.py``.) The calibration's runs are the short stages.
 
-    The tiny cell cannot test that k_adh is *recovered*: its τc is noise. Measured at seed 3:
+    The tiny cell cannot test that k_adh is *recovered*: its τc is noise. Measured at seed 3
+    (servo at 100 mm/s, full fast stages):
     τc 0.08, 1.3, 2.5, 2.3, 2.6, 4.0, 5.0 kPa at k_adh 0, 3e6, 1e7, 2e7, 4e7, 5e7, 8e7 with one
     engine thread, and 1.4 kPa at 5e7 with two (the same run up to round-off, then chaos);
     2.2, 2.2, 2.4 kPa at 1.5e7, 3.8e7, 2e8. Two earlier versions of this test asserted
@@ -37,7 +38,7 @@ def calibrated(finished_run, test_material, tmp_path_factory):
     start = test_material.with_(**START)
     out = tmp_path_factory.mktemp("calibrate")
     params = parameters_for(start, ["k_adh"], BOUNDS)
-    cal = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=out, max_evaluations=1,
+    cal = calibrate(start, small_test(stages=SHORT_STAGES), target, params, TEST_FIDELITY, out=out, max_evaluations=1,
                     replicas=1, seed=3, relative=0.10)
     return cal, out
 
@@ -81,7 +82,7 @@ def test_a_restarted_calibration_reuses_its_runs(calibrated, test_material):
     before = pd.read_csv(out / "evaluations.csv")
     start = test_material.with_(**START)
     params = parameters_for(start, ["k_adh"], BOUNDS)
-    again = calibrate(start, small_test(), cal.target, params, TEST_FIDELITY, out=out, max_evaluations=1,
+    again = calibrate(start, small_test(stages=SHORT_STAGES), cal.target, params, TEST_FIDELITY, out=out, max_evaluations=1,
                       replicas=1, seed=3, relative=0.10)
     assert again.parameters == cal.parameters
     assert len(pd.read_csv(out / "evaluations.csv")) == len(before)  # nothing recomputed

@@ -18,7 +18,8 @@ from .conftest import SHORT_STAGES, TEST_CELL, TEST_FIDELITY
 def ledger_stages(test_material):
     """The tiny ring shear cell, built with the ledger, through fill, consolidation, preshear
     and one shear point."""
-    model = build_cell(TEST_CELL, test_material, seed=3, max_stress_pa=15e3, max_speed_m_s=0.1, ledger=True)
+    model = build_cell(TEST_CELL, test_material, seed=3, max_stress_pa=15e3,
+                       max_speed_m_s=TEST_FIDELITY.servo_speed_mm_s / 1e3, ledger=True)
     stages = (Fill(**SHORT_STAGES["fill"]), Consolidate(sigma_kpa=10.0, **SHORT_STAGES["consolidate"]),
               Preshear(sigma_kpa=10.0, **SHORT_STAGES["preshear"]), Unload(sigma_kpa=5.0, **SHORT_STAGES["unload"]),
               ShearToFailure(sigma_kpa=5.0, **SHORT_STAGES["shear"]))

@@ -141,18 +141,14 @@ def test_bad_card_and_fidelity_on_the_command_line(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def single_thread_runs(test_material, tmp_path_factory):
-    """The small locus with single-threaded engines: serial, and its points again on 2
-    processes from the serial run's saved preshear."""
-    from dataclasses import replace
-
-    fidelity = replace(TEST_FIDELITY, threads=1)
+def single_thread_runs(test_material, finished_run, tmp_path_factory):
+    """The small locus (single-threaded engines, ``TEST_FIDELITY``): the finished serial run,
+    and its points again on 2 processes from the serial run's saved preshear."""
+    serial, serial_out = finished_run
     out = tmp_path_factory.mktemp("single-thread")
-    test = small_test()
-    serial = test.run(test_material, TEST_CELL, fidelity, out=out / "serial", seed=4)
-    parallel = test.run(test_material, TEST_CELL, fidelity, seed=4, jobs=2, resume=True,
-                        out=checkpoint_through_preshear(out / "serial", out / "parallel"))
-    return fidelity, serial, parallel, out / "serial"
+    parallel = small_test().run(test_material, TEST_CELL, TEST_FIDELITY, seed=3, jobs=2, resume=True,
+                                out=checkpoint_through_preshear(serial_out, out / "parallel"))
+    return TEST_FIDELITY, serial, parallel, serial_out
 
 
 def test_parallel_shear_points_equal_the_serial_ones(single_thread_runs):
@@ -170,7 +166,7 @@ def test_shear_points_on_a_dask_cluster_equal_the_serial_ones(test_material, sin
     fidelity, serial, _, serial_out = single_thread_runs
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
-        result = small_test().run(test_material, TEST_CELL, fidelity, seed=4, resume=True,
+        result = small_test().run(test_material, TEST_CELL, fidelity, seed=3, resume=True,
                                   out=checkpoint_through_preshear(serial_out, tmp_path / "dask"),
                                   scheduler=cluster.scheduler_address)
     pd.testing.assert_frame_equal(serial.shear_points.reset_index(drop=True),

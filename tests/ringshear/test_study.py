@@ -92,7 +92,7 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
     for name, speed in (("fast", 200.0), ("slow", 100.0)):
         path = tmp_path / f"{name}.yaml"
         path.write_text(yaml.safe_dump({"name": name, "cell": cell, "shear_velocity_mm_s": speed,
-                                        "servo_speed_mm_s": 100.0, "sample_displacement_mm": 0.2,
+                                        "servo_speed_mm_s": 300.0, "sample_displacement_mm": 0.2,
                                         "steady_tolerance": 0.1, "replicas": 2}))
         rungs.append(str(path))
     out = tmp_path / "study"

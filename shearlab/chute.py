@@ -1,6 +1,7 @@
 """The transfer-chute scene: ore fed onto a belt, thrown into a chute, laid on a second belt.
 
-A chute scene file (``protocols/transfer-chute.yaml``) gives the plates (parallelograms in
+A chute scene file (``protocols/transfer-chute.yaml``; a variant may be ``based_on`` another
+and name only what it changes) gives the plates (parallelograms in
 mm, two triangles each; a plate with ``belt_speed_m_s`` is a conveyor moving along its
 ``edge_u``), the inflow box and mass rate, deletion boxes, the recording intervals and the
 fidelities. The scene compiles only what it needs: triangles and conveyors, no cylinders,
@@ -63,6 +64,41 @@ def _number(source, where, value, low, high) -> float:
     return float(value)
 
 
+def _scene_fields(path: Path, seen: tuple = ()) -> tuple[dict, str]:
+    """The fields of a scene file and the name its messages give it.
+
+    ``based_on: other.yaml`` (relative to the file) takes the other file's fields and lays
+    this file's over them: mappings merge key by key, anything else (a list of plates, a
+    number) is replaced whole. A variant then names only what it changes.
+    """
+    src = str(path)
+    data = read_yaml(path, "a chute scene file")
+    if not isinstance(data, dict):
+        raise _fail(src, "(file)", type(data).__name__, "a mapping of scene fields")
+    if "based_on" not in data:
+        return data, src
+    base_name = data.pop("based_on")
+    if not isinstance(base_name, str) or not base_name:
+        raise _fail(src, "based_on", base_name, "the path of another scene file, relative to this one")
+    base_path = (path.parent / base_name).resolve()
+    if base_path in seen or base_path == path.resolve():
+        raise _fail(src, "based_on", base_name, "a scene file that is not based on this one")
+    if not base_path.is_file():
+        raise _fail(src, "based_on", base_name, f"an existing scene file (no {base_path})")
+    base, base_src = _scene_fields(Path(os.path.normpath(path.parent / base_name)), seen + (path.resolve(),))
+    return _merged(base, data), f"{src} (based on {base_src})"
+
+
+def _merged(base: dict, over: dict) -> dict:
+    merged = dict(base)
+    for key, value in over.items():
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            merged[key] = _merged(base[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
 @dataclass(frozen=True)
 class Plate:
     name: str
@@ -112,10 +148,7 @@ class ChuteScene:
     @classmethod
     def from_yaml(cls, path: str | Path) -> ChuteScene:
         path = Path(path)
-        src = str(path)
-        data = read_yaml(path, "a chute scene file")
-        if not isinstance(data, dict):
-            raise _fail(src, "(file)", type(data).__name__, "a mapping of scene fields")
+        data, src = _scene_fields(path)
         known = {"name", "scene", "duration_s", "sample_interval_s", "snapshot_interval_s",
                  "checkpoint_interval_s", "build_up_speed_m_s", "inflow", "plates", "deletion_boxes_mm",
                  "fidelities", "walls"}

@@ -130,3 +130,41 @@ def test_an_unknown_fidelity_is_refused(tmp_path):
     path.write_text(TINY)
     result = CliRunner().invoke(app, ["chute", CARD, "--scene", str(path), "--fidelity", "fine"])
     assert result.exit_code == 2 and "fidelity = 'fine': allowed one of the scene file's fidelities: quick" in result.output
+
+
+def test_a_variant_scene_names_only_what_it_changes(tmp_path):
+    """``based_on``: the base file's fields with the variant's laid over them (mappings merge,
+    the rest is replaced); the variant's adhesion reaches the plates' laws."""
+    from shearlab.chute import build_scene
+
+    (tmp_path / "tiny.yaml").write_text(TINY)
+    (tmp_path / "sticky.yaml").write_text("based_on: tiny.yaml\nname: sticky tiny\n"
+                                          "walls: {adhesion_fraction: 0.5}\nduration_s: 0.02\n")
+    base = ChuteScene.from_yaml(tmp_path / "tiny.yaml")
+    sticky = ChuteScene.from_yaml(tmp_path / "sticky.yaml")
+    assert sticky.name == "sticky tiny" and sticky.duration_s == 0.02
+    assert sticky.plates == base.plates and sticky.inflow_box_m == base.inflow_box_m
+    assert sticky.plate_friction == 0.5 and sticky.adhesion_fraction == 0.5  # merged walls
+    assert "based on" in sticky.source and "tiny.yaml" in sticky.source
+    material = Material.from_yaml(CARD)
+    fidelity = sticky.fidelity("quick")
+    scene, _, _ = build_scene(sticky, material, fidelity)
+    k_adh = material.with_stiffness_scale(fidelity.stiffness_scale).k_adh
+    laws = {w.name: w.law for w in scene.walls}
+    assert laws["hood.0"].k_adh == pytest.approx(0.5 * k_adh) and laws["feed-belt.1"].k_adh == pytest.approx(0.5 * k_adh)
+    dry, _, _ = build_scene(base, material, fidelity)
+    assert all(w.law.k_adh == 0.0 for w in dry.walls)  # the card's: no ore-to-steel adhesion
+
+
+@pytest.mark.parametrize("based_on, message", [
+    ("missing.yaml", "based_on = 'missing.yaml': allowed an existing scene file"),
+    ("loop.yaml", "based_on = 'loop.yaml': allowed a scene file that is not based on this one"),
+    ("[1, 2]", "based_on = [1, 2]: allowed the path of another scene file"),
+])
+def test_a_bad_base_scene_gets_one_line(tmp_path, based_on, message):
+    (tmp_path / "loop.yaml").write_text("based_on: loop.yaml\n")
+    path = tmp_path / "variant.yaml"
+    path.write_text(f"based_on: {based_on}\n")
+    result = CliRunner().invoke(app, ["chute", CARD, "--scene", str(path), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and message in result.output, result.output
+    assert not (tmp_path / "o").exists()

@@ -22,6 +22,7 @@ def chute_command(
     """Feed the card's ore through a belt-to-belt transfer chute; write the mass flows, the
     hold-up and build-up per plate, the agglomerates, VTK snapshots and a report."""
     from shearlab.chute import DEFAULT_SCENE, ChuteScene, run_chute
+    from shearlab.engine.jit import check_threads
     from shearlab.material import Material
 
     if scene is None:  # shown relative to where the user stands, as the card is
@@ -34,8 +35,8 @@ def chute_command(
         material = Material.from_yaml(card)
         spec = ChuteScene.from_yaml(scene)
         fid = spec.fidelity(fidelity)
-        if threads is not None and threads < 1:
-            raise InputError(f"--threads = {threads}: allowed 1 or more")
+        if threads is not None:
+            check_threads(threads, "--threads")
         typer.echo(f"shearlab chute: {material.name} | {spec.name} | {fid.name} fidelity "
                    f"(stiffness × {fid.stiffness_scale:g}) | out {out}")
         with _StageProgress() as bar:

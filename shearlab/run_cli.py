@@ -69,6 +69,7 @@ def run_command(
     Engine threads: the force loops spin at OpenMP barriers, which is fastest on free cores
     and ruinous on busy ones (measured on 2 cores beside three busy processes: 31 steps/s
     with 2 threads against 8000 with 1). Beside other runs, pass ``--threads 1``."""
+    from shearlab.engine.jit import check_threads
     from shearlab.fidelity import Fidelity
     from shearlab.material import Material
     from shearlab.protocol import load_protocol
@@ -79,8 +80,7 @@ def run_command(
         test = load_protocol(protocol, material, sigma_pre_kpa=sigma_pre_kpa)
         fid = Fidelity.load(fidelity)
         if threads is not None:
-            if not (1 <= threads <= 256):
-                raise InputError(f"--threads = {threads}: allowed 1 … 256")
+            check_threads(threads, "--threads")  # before a resumed scene would cap it silently
             fid = dataclasses.replace(fid, threads=threads)
         if out is None:
             out = Path("runs") / f"{card.stem}-{fid.name}"

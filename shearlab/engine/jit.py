@@ -15,6 +15,7 @@ import os
 from pathlib import Path
 
 import numba
+import numpy as np
 from numba import njit
 
 
@@ -37,6 +38,19 @@ def _use_versioned_cache() -> None:
 
 
 _use_versioned_cache()
+
+def check_threads(threads, name: str = "threads") -> int:
+    """``threads`` as an int, or an :class:`InputError` naming the limit and where it comes
+    from: Numba runs at most ``NUMBA_NUM_THREADS`` threads (default: the machine's cores)."""
+    from shearlab.errors import InputError
+
+    limit = numba.config.NUMBA_NUM_THREADS
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or not 1 <= threads <= limit:
+        source = (f"NUMBA_NUM_THREADS={os.environ['NUMBA_NUM_THREADS']} in the environment"
+                  if os.environ.get("NUMBA_NUM_THREADS") else "the cores of this machine")
+        raise InputError(f"{name} = {threads!r}: allowed 1 … {limit} ({source})")
+    return int(threads)
+
 
 FASTMATH = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
 

@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from shearlab.engine import neighbours as nb
+from shearlab.engine.jit import check_threads
 from shearlab.engine.laws import N_SLOTS, ContactLaw, history_columns
 from shearlab.engine.step import (
     CYLINDER_INSIDE,
@@ -281,9 +282,7 @@ class Scene:
         if speed_limit is None:
             speed_limit = max(10.0, 20.0 * self.impact_speed)
         self.speed_limit = float(speed_limit)
-        self.threads = int(threads) if threads is not None else numba.get_num_threads()
-        if not (1 <= self.threads <= numba.config.NUMBA_NUM_THREADS):
-            raise InputError(f"threads = {threads!r}: allowed 1 … {numba.config.NUMBA_NUM_THREADS}")
+        self.threads = check_threads(threads) if threads is not None else numba.get_num_threads()
         cutoff = 2 * r_max + self.skin
         for d in range(3):
             if 0.0 < lengths[d] < 2 * cutoff:

@@ -140,6 +140,21 @@ def test_bad_card_and_fidelity_on_the_command_line(tmp_path):
     assert not (tmp_path / "never").exists()
 
 
+def test_more_threads_than_numba_allows_are_refused_not_capped(tmp_path, monkeypatch):
+    """A resumed scene would silently run on NUMBA_NUM_THREADS threads; the command line
+    says so instead."""
+    import numba
+
+    monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", 1)
+    monkeypatch.setenv("NUMBA_NUM_THREADS", "1")
+    for command in (["run", str(ROOT / "materials" / "copper-ore-8mc.yaml")],
+                    ["chute", str(ROOT / "materials" / "copper-ore-8mc.yaml")]):
+        result = CliRunner().invoke(app, [*command, "--threads", "2", "--out", str(tmp_path / "never")])
+        assert result.exit_code == 2, result.output
+        assert "--threads = 2: allowed 1 … 1 (NUMBA_NUM_THREADS=1 in the environment)" in result.output
+    assert not (tmp_path / "never").exists()
+
+
 @pytest.fixture(scope="module")
 def single_thread_runs(test_material, finished_run, tmp_path_factory):
     """The small locus (single-threaded engines, ``TEST_FIDELITY``): the finished serial run,

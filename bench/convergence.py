@@ -236,6 +236,15 @@ def main() -> None:
         print(f"convergence: halving dt moves the shear points (paired, {int(dt.pairs.iloc[0])} seeds) by at most "
               f"{ratio:.2f} reference spreads ({'inside' if ratio < 1 else 'outside'} the replica spread); "
               f"{time.perf_counter() - t0:.0f} s in this call")
+    for variant in ("stiffness-0.01", "stiffness-1"):
+        row = table[table.variant == variant]
+        if len(row) and np.isfinite(row.max_diff_over_ref_spread.iloc[0]):
+            ratio = float(row.max_diff_over_ref_spread.iloc[0])
+            print(f"stiffness scaling: {variant} ({int(row.loci.iloc[0])} loci) against the reference's "
+                  f"× 0.1 moves a mean shear point by at most {ratio:.2f} reference spreads "
+                  f"({'inside' if ratio < 1 else 'outside'} the replica spread); φlin "
+                  f"{float(row.phi_lin_deg.iloc[0]):.1f}°, φe {float(row.phi_e_deg.iloc[0]):.1f}°, "
+                  f"τc {float(row.tau_c_kpa.iloc[0]):.1f} kPa; {float(row.wall_time_s.iloc[0]):.0f} s per run")
 
 
 if __name__ == "__main__":

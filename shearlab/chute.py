@@ -17,8 +17,9 @@ friction at all.
 
 Recorded every ``sample_interval_s``: mass inserted and removed (cumulative, kg), mass in the
 scene, and per plate the hold-up (mass of particles touching it: centre within 1.05 radii)
-and, on plates that are not belts, the build-up (of those, the ones slower than
-``build_up_speed_m_s``). Every ``snapshot_interval_s``: a VTK snapshot and the agglomerates
+and, on plates that are not belts, the build-up (the ore at rest on the plate: particles
+slower than ``build_up_speed_m_s`` touching it, with the slow ones bonded to them; see
+:func:`plate_loads`). Every ``snapshot_interval_s``: a VTK snapshot and the agglomerates
 (``engine.clusters``). A checkpoint every ``checkpoint_interval_s``; ``resume`` continues.
 """
 
@@ -293,8 +294,16 @@ def build_scene(spec: ChuteScene, material: Material, fidelity: ChuteFidelity, s
 
 # ---- measuring ---------------------------------------------------------------------------------
 def plate_loads(scene, spec: ChuteScene) -> dict:
-    """Per plate: hold-up (kg touching it) and, for plates that are not belts, build-up (kg
-    touching it slower than ``build_up_speed_m_s``)."""
+    """Per plate: hold-up and, for plates that are not belts, build-up (kg).
+
+    Hold-up: the particles touching the plate (centre within ``CONTACT_REACH`` radii).
+    Build-up: the ore at rest on the plate, i.e. the particles slower than
+    ``build_up_speed_m_s`` that touch it, together with the slow particles bonded to those
+    (adhesive contacts, as in ``engine.clusters``) through slow particles: an agglomerate
+    stuck to a liner counts whole, not only its layer on the steel. Dry ore has no bonds, and
+    its build-up is the slow particles touching the plate.
+    """
+    from shearlab.engine.clusters import cluster_labels
     from shearlab.engine.step import triangle_distances
 
     out = {}
@@ -307,14 +316,19 @@ def plate_loads(scene, spec: ChuteScene) -> dict:
     pos = np.ascontiguousarray(scene.positions)
     r = scene.radii
     mass = scene.masses
-    speed = np.linalg.norm(scene.velocities, axis=1)
+    slow = np.linalg.norm(scene.velocities, axis=1) < spec.build_up_speed_m_s
+    pairs = scene.contact_pairs()
+    i, j = pairs.i.to_numpy()[pairs.adhesive.to_numpy()], pairs.j.to_numpy()[pairs.adhesive.to_numpy()]
+    at_rest = slow[i] & slow[j]
+    resting = cluster_labels(scene.n, i[at_rest], j[at_rest])  # agglomerates of slow particles
     for p in spec.plates:
         touching = np.zeros(scene.n, dtype=bool)
         for a, b, c in p.triangles():
             touching |= triangle_distances(pos, a, b, c) < CONTACT_REACH * r
         out[f"holdup_{p.name}_kg"] = float(mass[touching].sum())
         if not p.is_belt:
-            out[f"buildup_{p.name}_kg"] = float(mass[touching & (speed < spec.build_up_speed_m_s)].sum())
+            stuck = np.isin(resting, resting[touching & slow]) & slow
+            out[f"buildup_{p.name}_kg"] = float(mass[stuck].sum())
     return out
 
 

@@ -110,7 +110,7 @@ def _plates_page(result) -> Figure:
         if f"buildup_{name}_kg" in rec:
             ax2.plot(rec.time_s, rec[f"buildup_{name}_kg"], color=f"C{k % 10}", label=name)
     ax1.set_title("hold-up: mass touching each plate [kg]", fontsize=10)
-    ax2.set_title(f"build-up: of it, slower than the build-up speed, on plates that are not belts [kg]", fontsize=10)
+    ax2.set_title("build-up: ore at rest on plates that are not belts, with what is bonded to it [kg]", fontsize=10)
     for ax in (ax1, ax2):
         ax.set_xlabel("time [s]")
         ax.set_ylabel("mass [kg]")

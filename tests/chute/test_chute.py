@@ -168,3 +168,42 @@ def test_a_bad_base_scene_gets_one_line(tmp_path, based_on, message):
     result = CliRunner().invoke(app, ["chute", CARD, "--scene", str(path), "--out", str(tmp_path / "o")])
     assert result.exit_code == 2 and message in result.output, result.output
     assert not (tmp_path / "o").exists()
+
+
+class _Still:
+    """A scene as plate_loads reads it: positions, radii, masses, velocities, contacts."""
+
+    def __init__(self, pos, speed, pairs, adhesive):
+        self.positions = np.asarray(pos, dtype=float)
+        self.n = len(self.positions)
+        self.radii = np.full(self.n, 3e-3)
+        self.masses = np.arange(1.0, self.n + 1.0)  # particle k weighs k + 1 kg: sums say who
+        self.velocities = np.zeros((self.n, 3))
+        self.velocities[:, 0] = speed
+        i, j = np.array(pairs).T
+        self._pairs = pd.DataFrame({"i": i, "j": j, "overlap_m": 1e-6, "adhesive": adhesive})
+
+    def contact_pairs(self):
+        return self._pairs
+
+
+def test_build_up_is_the_ore_at_rest_on_a_plate_with_what_is_bonded_to_it(tmp_path):
+    """On the hood (the plane x = 100 mm): 0 touches it at rest, 1 and 2 hang on 0 by
+    adhesive contacts at rest, 3 is bonded to 2 but moving and 4 hangs on 3 at rest (not
+    held through a moving particle), 5 touches the hood moving, 6 rests alone elsewhere, 7
+    rests against 0 without adhesion. Build-up 0 + 1 + 2; dry, only 0."""
+    from shearlab.chute import plate_loads
+
+    (tmp_path / "tiny.yaml").write_text(TINY)
+    spec = ChuteScene.from_yaml(tmp_path / "tiny.yaml")
+    x = 0.1 - 3e-3
+    pos = [[x, 0, 0.15], [x - 6e-3, 0, 0.15], [x - 12e-3, 0, 0.15], [x - 18e-3, 0, 0.15],
+           [x - 24e-3, 0, 0.15], [x, 0.03, 0.25], [-0.05, 0, 0.1], [x - 6e-3, 0, 0.156]]
+    speed = [0, 0.01, 0.02, 1.0, 0.0, 1.0, 0.0, 0.0]
+    pairs = [(0, 1), (1, 2), (2, 3), (3, 4), (0, 7)]
+    moist = plate_loads(_Still(pos, speed, pairs, [True, True, True, True, False]), spec)
+    assert moist["holdup_hood_kg"] == 1 + 6             # touching: 0 and 5
+    assert moist["buildup_hood_kg"] == 1 + 2 + 3         # at rest: 0 with 1 and 2 hanging on it
+    dry = plate_loads(_Still(pos, speed, pairs, [False] * 5), spec)
+    assert dry["buildup_hood_kg"] == 1 and dry["holdup_hood_kg"] == 7
+    assert "buildup_feed-belt_kg" not in moist

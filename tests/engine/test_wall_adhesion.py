@@ -17,25 +17,30 @@ import math
 import numpy as np
 import pytest
 
-from shearlab.engine import ContactLaw, Scene, triangle
+from shearlab.engine import ContactLaw, Scene, plane, triangle
 from shearlab.engine.laws import history_columns
 
 R = 1e-3
 RHO = 2500.0
 MASS = 4 / 3 * math.pi * R**3 * RHO
 K1 = 1e6
-LAW = ContactLaw("mepa", k1=K1, k2=5 * K1, k_adh=1.25 * K1, n=1.5, restitution=0.5, mu_s=0.3)
+# rolling resistance and a conveyor far away: the physics of the chute scene, so this file
+# reuses its compiled kernel (no torque acts here: nothing rolls)
+LAW = ContactLaw("mepa", k1=K1, k2=5 * K1, k_adh=1.25 * K1, n=1.5, restitution=0.5, mu_s=0.3, mu_r=0.3,
+                 rolling_damping=0.3)
 PRESS = 10 * 9.81  # m/s², towards the wall
 
 
 def _pressed(law: ContactLaw) -> tuple[Scene, float]:
     """The sphere at rest on the face after the press, and its wall contact's x_max."""
     tri = triangle((-0.01, -0.01, 0), (0.02, -0.01, 0), (-0.01, 0.02, 0), law=law, name="tri")
-    scene = Scene([R], [[0.0, 0.0, R]], density=RHO, law=law, walls=[tri], gravity=(0, 0, -PRESS),
+    far = plane((0, 0, -1.0), (0, 0, 1), law=law, surface_velocity=(1e-9, 0, 0), name="far")
+    scene = Scene([R], [[0.0, 0.0, R]], density=RHO, law=LAW, walls=[tri, far], gravity=(0, 0, -PRESS),
                   impact_speed=0.1)
+    assert scene.physics["triangles"] and scene.physics["conveyors"] and scene.physics["adhesive"]
     scene.advance(int(0.02 / scene.dt))
     assert abs(scene.velocities[0, 2]) < 1e-6  # settled
-    x_max_column = history_columns(True, False, False)  # after the tangential spring (3)
+    x_max_column = history_columns(True, True, False)  # after the tangential and rolling springs
     return scene, float(scene.wall_hist[0, x_max_column])
 
 
@@ -84,7 +89,7 @@ def test_without_adhesion_any_pull_tears_it_off():
     """Dry, a pull of a tenth of the press takes the sphere off. (Only the normal dashpot
     slows it while the overlap lasts, as in LIGGGHTS without ``limitForce``: at 1 % of the
     press it creeps off at ~45 µm/s.)"""
-    dry = LAW.with_(k_adh=0.0)
+    dry = LAW.with_(k_adh=0.0)  # the wall's law; the particle law keeps the adhesive kernel
     scene, x_max = _pressed(dry)
     assert pull_off_force(dry, x_max) == 0.0
     _pull(scene, 0.1 * PRESS)

@@ -19,8 +19,9 @@ demo: $(STAMP)
 
 # Two pytest workers with one engine thread each (two OpenMP threads per process beside a
 # busy one spin at barriers: 80-250x slower, measured); the two-thread tests run after, alone.
+# Files go to the workers in the order tests/conftest.py sets (longest first), not by count.
 test: $(STAMP)
-	NUMBA_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadfile -m "not two_threads" --durations=15
+	NUMBA_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadfile --no-loadscope-reorder -m "not two_threads" --durations=15
 	$(PY) -m pytest -q -m two_threads
 
 bench: $(STAMP)

@@ -1,0 +1,28 @@
+"""Suite-wide: the order files are handed to the pytest workers."""
+
+from __future__ import annotations
+
+# The files that take longest (whole tiny-cell runs, measured with --durations), longest
+# first. pytest-xdist (--dist loadfile, as `make test` runs it) hands files out in collection
+# order, so these start at once on both workers and the many short files fill in at the end;
+# in path order they came last and one worker ran the long tail alone.
+LONGEST_FIRST = (
+    "ringshear/test_study.py",
+    "ringshear/test_calibrate.py",
+    "ringshear/test_protocol.py",
+    "ringshear/test_flow_function.py",
+    "ringshear/test_energy_ledger.py",
+    "ringshear/test_cell.py",
+    "chute/test_chute.py",
+)
+
+
+def pytest_collection_modifyitems(session, config, items):
+    def rank(item) -> int:
+        path = item.nodeid.split("::")[0]
+        for k, name in enumerate(LONGEST_FIRST):
+            if path.endswith(name):
+                return k
+        return len(LONGEST_FIRST)
+
+    items.sort(key=rank)  # stable: the rest keep their order

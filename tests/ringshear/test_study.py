@@ -85,9 +85,10 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
     protocol = tmp_path / "locus.yaml"
     protocol.write_text(yaml.safe_dump({"name": "study locus", "mode": "saved-preshear", "sigma_pre_kpa": 10.0,
                                         "sigma_sh_fractions": [0.3, 0.5, 0.7], "stages": SHORT_STAGES}))
-    cell = {"preset": "quick", "inner_radius_mm": 1e3 * TEST_CELL.inner_radius_m,
-            "outer_radius_mm": 1e3 * TEST_CELL.outer_radius_m, "fill_height_mm": 1e3 * TEST_CELL.fill_height_m,
-            "bar_count": TEST_CELL.bar_count, "name": "test"}
+    # a narrower, shallower annulus than the tiny cell (about 60 % of its spheres): the
+    # study's machinery needs runs, not good ones
+    cell = {"preset": "quick", "inner_radius_mm": 1e3 * TEST_CELL.inner_radius_m, "outer_radius_mm": 40.0,
+            "fill_height_mm": 10.0, "bar_count": TEST_CELL.bar_count, "name": "test"}
     rungs = []
     for name, speed in (("fast", 200.0), ("slow", 100.0)):
         path = tmp_path / f"{name}.yaml"
@@ -97,7 +98,7 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
         rungs.append(str(path))
     out = tmp_path / "study"
     args = ["study", str(card), "--fidelities", ",".join(rungs), "--protocol", str(protocol),
-            "--out", str(out), "--jobs", "2"]
+            "--out", str(out), "--jobs", "1"]  # run_tasks on processes: test_protocol
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     runs = pd.read_csv(out / "study_runs.csv")

@@ -49,9 +49,9 @@ def test_two_loci_give_a_flow_function_and_resume_reads_the_finished_ones(tmp_pa
                                         "mode": "saved-preshear", "sigma_pre_kpa": [5.0, 10.0],
                                         "sigma_sh_fractions": [0.3, 0.5, 0.7], "stages": SHORT_STAGES}))
     fidelity = tmp_path / "fid.yaml"
-    cell = {"preset": "quick", "inner_radius_mm": 1e3 * TEST_CELL.inner_radius_m,
-            "outer_radius_mm": 1e3 * TEST_CELL.outer_radius_m, "fill_height_mm": 1e3 * TEST_CELL.fill_height_m,
-            "bar_count": TEST_CELL.bar_count, "name": "test"}
+    # the study test's narrower, shallower annulus: machinery, not flow properties
+    cell = {"preset": "quick", "inner_radius_mm": 1e3 * TEST_CELL.inner_radius_m, "outer_radius_mm": 40.0,
+            "fill_height_mm": 10.0, "bar_count": TEST_CELL.bar_count, "name": "test"}
     fidelity.write_text(yaml.safe_dump({"name": "test", "cell": cell, "shear_velocity_mm_s": TEST_FIDELITY.shear_velocity_mm_s,
                                         "servo_speed_mm_s": TEST_FIDELITY.servo_speed_mm_s,
                                         "sample_displacement_mm": TEST_FIDELITY.sample_displacement_mm,

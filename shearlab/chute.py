@@ -81,12 +81,12 @@ def _scene_fields(path: Path, seen: tuple = ()) -> tuple[dict, str]:
     base_name = data.pop("based_on")
     if not isinstance(base_name, str) or not base_name:
         raise _fail(src, "based_on", base_name, "the path of another scene file, relative to this one")
-    base_path = (path.parent / base_name).resolve()
-    if base_path in seen or base_path == path.resolve():
+    base_path = Path(os.path.normpath(path.parent / base_name))  # as the user wrote it, for messages
+    if base_path.resolve() in seen or base_path.resolve() == path.resolve():
         raise _fail(src, "based_on", base_name, "a scene file that is not based on this one")
     if not base_path.is_file():
         raise _fail(src, "based_on", base_name, f"an existing scene file (no {base_path})")
-    base, base_src = _scene_fields(Path(os.path.normpath(path.parent / base_name)), seen + (path.resolve(),))
+    base, base_src = _scene_fields(base_path, seen + (path.resolve(),))
     return _merged(base, data), f"{src} (based on {base_src})"
 
 

@@ -3,11 +3,16 @@
     .venv/bin/python bench/preshear_hardening.py [--card materials/copper-ore-8mc.yaml] [--every-mm 4] [--seed 1]
 
 Fills and consolidates the quick cell at 38.7 kPa (``protocols/saved-preshear.yaml``'s
-stages, quick fidelity, one engine thread) and presheares it, stopping every ``--every-mm`` of
-shear to read the contact network with ``bench/contact_state.py``: τ, contacts, the fraction
-in tension, tension over compression, median δmax/R and the pull-off the histories hold over
-the compression. A table per window, printed as it goes; the last line compares the first
-and the last window.
+stages, quick fidelity, one engine thread) and presheares it in one stage over the protocol's
+largest displacement (40 mm, or ``--max-mm``; the steady criterion may not end it early), reading
+the contact network with ``bench/contact_state.py`` every ``--every-mm`` of shear from the
+stage's progress callback: τ (mean over the window), contacts, the fraction in tension,
+tension over compression, median δmax/R and the pull-off the histories hold over the
+compression. A table per window, printed as it goes; the last line compares the first and
+the last window. (A first version ran the preshear in pieces, each a stage restarting the
+servo, and labelled them 4, 8, … mm: each piece had run 6 mm, since two windows of whole steps
+fall short of 4 mm and the stage adds a third. Its states equal this version's at 6, 12, …
+mm to the last digit; its table is kept as ``reports/hardening/copper-ore-8mc-quick-seed1-pieces.txt``.)
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ def main() -> None:
     parser.add_argument("--every-mm", type=float, default=4.0)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--sigma-pre-kpa", type=float, default=38.7)
+    parser.add_argument("--max-mm", type=float, default=None, help="shear this far (default: the protocol's preshear limit)")
     args = parser.parse_args()
     t0 = time.perf_counter()
     material = Material.from_yaml(args.card)
@@ -52,7 +58,6 @@ def main() -> None:
           f"filled and consolidated in {time.perf_counter() - t0:.0f} s", flush=True)
     print("shear_mm  tau_kpa  contacts  tension_%  tension/compression  median_dmax/R  pull-off/compression")
     rows = []
-    state = contact_state(model.scene)
 
     def show(moved: float, tau: float, s: dict) -> None:
         rows.append((moved, tau, s))
@@ -60,16 +65,28 @@ def main() -> None:
               f"{s['tension_over_compression']:19.3f}  {s['d_max_over_r'][1]:13.4f}  "
               f"{s['pull_off_over_compression']:20.2f}", flush=True)
 
-    show(0.0, 0.0, state)
-    moved = 0.0
-    total = preshear.max_displacement_mm
-    while moved < total - 1e-9:  # the preshear in pieces, each continuing the last
-        window = type(preshear)(**{**preshear.__dict__, "min_displacement_mm": args.every_mm,
-                                   "max_displacement_mm": args.every_mm, "window_mm": args.every_mm / 2,
-                                   "windows": 2})
-        result = window.run(model, fidelity)
-        moved += args.every_mm
-        show(moved, float(result.records.tau_kpa.iloc[len(result.records) // 2:].mean()), contact_state(model.scene))
+    show(0.0, float("nan"), contact_state(model.scene))
+    total = args.max_mm or preshear.max_displacement_mm
+    whole = type(preshear)(**{**preshear.__dict__, "min_displacement_mm": total, "max_displacement_mm": total})
+    base = model.scene.wall_index("base")
+    start_mm = model.scene.wall_angle[base] * model.cell.shear_radius_m * 1e3  # as the stage measures it
+    taken = [0.0]
+    frames = []
+
+    def at_window(label, fraction, status):
+        # the shear done, from the ring's angle (windows of whole steps fall a little short of
+        # window_mm, so a count of windows would mislabel them)
+        moved = model.scene.wall_angle[base] * model.cell.shear_radius_m * 1e3 - start_mm
+        if moved >= taken[-1] + 0.99 * args.every_mm:
+            taken.append(moved)
+            frames.append((moved, contact_state(model.scene)))
+
+    result = whole.run(model, fidelity, progress=at_window)
+    rec = result.records
+    start = start_mm
+    for (moved, state), before in zip(frames, taken[:-1]):
+        window = rec[(rec.shear_displacement_mm - start > before) & (rec.shear_displacement_mm - start <= moved)]
+        show(moved, float(window.tau_kpa.mean()), state)
     first, last = rows[1], rows[-1]
     print(f"preshear hardening: τ {first[1]:.1f} -> {last[1]:.1f} kPa over {last[0]:.0f} mm; tension/compression "
           f"{first[2]['tension_over_compression']:.3f} -> {last[2]['tension_over_compression']:.3f}; median δmax/R "

@@ -20,12 +20,24 @@ finished: a restarted study never recomputes a finished task), ``study_runs.csv`
 per task), ``study.csv`` (one row per rung), ``study.md`` (the table), ``study.png``
 (outputs against wall time) and ``error_estimates.json``, which ``shearlab run`` reads to
 state the error of its fidelity (:func:`error_estimate_for`).
+
+``replicas`` is one count for every rung or a count per rung (``{"quick": 5, "standard": 1}``):
+a fine rung costs hours a run, so it may get fewer seeds, and its spread then shows "–".
+``adopt`` takes finished (or interrupted) ``shearlab run`` folders into the study as its
+tasks instead of running them again: a run is adopted only when its checkpoint's identity
+(card, protocol, cell, fidelity, seed; what ``--resume`` checks) is that of one of the
+study's tasks. It is copied into that task's folder, so the study's own files stay in
+``out``; an interrupted run is continued there. Its wall time is the one it was run with,
+possibly on other threads and beside other jobs: ``study_runs.csv`` records where each
+adopted run came from and on how many threads it ran.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import pickle
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +63,7 @@ OUTPUTS = {
     "ffc": ("ffc [-]", "relative", False),
 }
 STAGE_GROUPS = ("fill", "consolidate", "preshear", "points")
+ADOPTED = "adopted.json"  # in a task folder: the run folder it was adopted from
 
 
 @dataclass(frozen=True)
@@ -81,7 +94,12 @@ class StudyResult:
     facts: dict = field(default_factory=dict)
 
     def markdown(self) -> str:
-        return study_markdown(self.table, self.recommended, self.finest, self.tolerances)
+        text = study_markdown(self.table, self.recommended, self.finest, self.tolerances)
+        adopted = self.runs.adopted_from.fillna("") != "" if "adopted_from" in self.runs else []
+        for _, r in self.runs[adopted].iterrows():
+            text += (f"\n\n{r.fidelity} seed {r.seed}: adopted from `{r.adopted_from}` (not rerun; its wall "
+                     f"time as it ran there, {int(r.threads)} thread(s))")
+        return text
 
 
 def _task(payload) -> dict:
@@ -93,10 +111,13 @@ def _task(payload) -> dict:
     t0 = time.perf_counter()
     # single-threaded engines: wall times compare across rungs whatever runs beside
     result = _locus_task((test, material, None, fidelity, seed, str(out), 1))
+    adopted = json.loads((out / ADOPTED).read_text()) if (out / ADOPTED).exists() else {}
     row = {"fidelity": fidelity.name, "seed": seed, "wall_time_s": result.facts["wall_time_s"],
            "task_time_s": time.perf_counter() - t0, "particles": result.facts["particles"],
            "particle_steps": result.facts["particle_steps"], "steps": result.facts["steps"],
-           "inertial_number": result.facts["inertial_number"], "evaluated": result.locus is not None}
+           "inertial_number": result.facts["inertial_number"], "evaluated": result.locus is not None,
+           "threads": adopted.get("threads") or result.facts["threads"],
+           "adopted_from": adopted.get("from", "")}
     times = dict.fromkeys(STAGE_GROUPS, 0.0)
     for stage in result.facts["stages"]:
         kind = stage["kind"] if stage["kind"] in ("fill", "consolidate", "preshear") else "points"
@@ -109,9 +130,102 @@ def _task(payload) -> dict:
     return row
 
 
+def replica_counts(replicas, fidelities: list[Fidelity]) -> dict[str, int]:
+    """Seeds per rung from ``--replicas``: ``None`` (each fidelity's own count), one int for
+    every rung, or a mapping (or ``"quick=5,standard=1"``) naming rungs; unnamed rungs keep
+    their fidelity's count."""
+    counts = {f.name: f.replicas for f in fidelities}
+    if replicas is None:
+        return counts
+    if isinstance(replicas, str):
+        text = replicas.strip()
+        if "=" not in text:
+            try:
+                replicas = int(text)
+            except ValueError:
+                raise InputError(f"--replicas = {text!r}: allowed a count (3) or counts per rung "
+                                 f"(quick=5,standard=1)") from None
+        else:
+            parsed = {}
+            for part in filter(None, (p.strip() for p in text.split(","))):
+                name, _, value = part.partition("=")
+                try:
+                    parsed[name.strip()] = int(value)
+                except ValueError:
+                    raise InputError(f"--replicas = {text!r}: {part!r} is not rung=count: allowed "
+                                     f"counts per rung like quick=5,standard=1") from None
+            replicas = parsed
+    if isinstance(replicas, dict):
+        for name, count in replicas.items():
+            if name not in counts:
+                raise InputError(f"--replicas: rung {name!r}: allowed one of {', '.join(counts)}")
+            counts[name] = count
+    else:
+        counts = dict.fromkeys(counts, replicas)
+    for name, count in counts.items():
+        if isinstance(count, bool) or not isinstance(count, int) or not 1 <= count <= 100:
+            raise InputError(f"--replicas = {count!r} for {name}: allowed 1 … 100")
+    return counts
+
+
+def adopt_runs(folders, material: Material, test: YieldLocusTest, fidelities: list[Fidelity],
+               counts: dict[str, int], out: Path) -> list[tuple[str, int]]:
+    """Copy runs made outside the study into the task folders they are (see the module
+    docstring); returns the (rung, seed) of each. Everything is checked before anything is
+    copied, so a refused adoption leaves ``out`` as it was."""
+    from shearlab.run import CHECKPOINT, _identity, _same_identity
+
+    plan = []
+    for folder in map(Path, folders):
+        checkpoint = folder / CHECKPOINT
+        if not checkpoint.is_file():
+            raise InputError(f"{folder}: --adopt: no {CHECKPOINT} there: allowed the folder of a "
+                             f"shearlab run (its checkpoint stays beside the report)")
+        try:
+            with open(checkpoint, "rb") as handle:
+                state = pickle.load(handle)
+            seed = int(state["seed"])
+        except Exception as error:  # noqa: BLE001 - any unreadable checkpoint is one message
+            raise InputError(f"{checkpoint}: --adopt: not a readable shearlab checkpoint "
+                             f"({type(error).__name__}): allowed the checkpoint a run wrote") from None
+        match = [f for f in fidelities
+                 if _same_identity(state.get("identity"), _identity(test, material, f.cell, f, seed))]
+        if not match:
+            raise InputError(f"{folder}: --adopt: a run of another card, protocol, σpre, cell or "
+                             f"fidelity than this study's ({material.name}, {test.name} at "
+                             f"{test.sigma_pre_kpa:g} kPa, rungs {', '.join(counts)}): allowed a run "
+                             f"made with the same card and protocol at one of the study's fidelities")
+        name = match[0].name
+        if seed > counts[name]:
+            raise InputError(f"{folder}: --adopt: seed {seed} at {name}, but the study runs seeds "
+                             f"1 … {counts[name]} there: allowed --replicas {name}={seed} or more")
+        slot = out / name / f"seed-{seed}"
+        if (name, seed) in [(n, s) for n, s, *_ in plan]:
+            raise InputError(f"{folder}: --adopt: a second run for {name} seed {seed}: allowed one")
+        record = slot / ADOPTED
+        again = record.exists() and json.loads(record.read_text())["resolved"] == str(folder.resolve())
+        if not again and slot.exists() and any(slot.iterdir()):
+            raise InputError(f"{slot}: --adopt {folder}: the study already has a run there: allowed "
+                             f"an empty task folder (remove it, or study into another --out)")
+        plan.append((name, seed, folder, slot, again))
+    adopted = []
+    for name, seed, folder, slot, again in plan:
+        adopted.append((name, seed))
+        if again:  # adopted by an earlier invocation of the same study
+            continue
+        shutil.copytree(folder, slot, dirs_exist_ok=True)
+        (slot / "task.json").unlink(missing_ok=True)
+        facts = {}
+        if (folder / "run.json").is_file():  # how it was run (the resumed copy runs on one thread)
+            facts = json.loads((folder / "run.json").read_text())
+        (slot / ADOPTED).write_text(json.dumps({"from": str(folder), "resolved": str(folder.resolve()),
+                                                 "threads": facts.get("threads")}))
+    return adopted
+
+
 def run_study(material: Material, test: YieldLocusTest, fidelities: list[Fidelity], *,
-              replicas: int | None = None, out: str | Path | None = None, jobs: int = 1,
-              scheduler=None, tolerances: Tolerances | None = None, progress=None) -> StudyResult:
+              replicas=None, out: str | Path | None = None, jobs: int = 1, scheduler=None,
+              tolerances: Tolerances | None = None, progress=None, adopt=()) -> StudyResult:
     """Run the ladder (cheapest first, finest last); see the module docstring."""
     tolerances = tolerances or Tolerances()
     if len(fidelities) < 2:
@@ -120,16 +234,16 @@ def run_study(material: Material, test: YieldLocusTest, fidelities: list[Fidelit
     names = [f.name for f in fidelities]
     if len(set(names)) != len(names):
         raise InputError(f"--fidelities = {','.join(names)}: a rung appears twice; allowed distinct names")
-    if replicas is not None and not (1 <= replicas <= 100):
-        raise InputError(f"--replicas = {replicas}: allowed 1 … 100")
+    counts = replica_counts(replicas, fidelities)
     if not (1 <= jobs <= 64):
         raise InputError(f"--jobs = {jobs}: allowed 1 … 64")
     check_scheduler(scheduler)
     out = Path(out) if out is not None else Path("runs") / f"study-{material.name}"
+    adopt_runs(adopt, material, test, fidelities, counts, out)
     out.mkdir(parents=True, exist_ok=True)
     rows, payloads = [], {}
     for fidelity in fidelities:
-        for k in range(replicas or fidelity.replicas):
+        for k in range(counts[fidelity.name]):
             folder = out / fidelity.name / f"seed-{k + 1}"
             done = folder / "task.json"
             if done.exists():

@@ -15,7 +15,10 @@ DEFAULT_PROTOCOL = Path(__file__).resolve().parents[1] / "protocols" / "saved-pr
 def study_command(
     card: Path = typer.Argument(..., help="material card (YAML)"),
     fidelities: str = typer.Option("quick,standard,fine", help="rungs, quickest first, finest last (names or files)"),
-    replicas: int = typer.Option(None, help="seeds per rung (default: each fidelity's replicas)"),
+    replicas: str = typer.Option(None, help="seeds per rung: one count, or per rung as quick=5,standard=1 "
+                                            "(default: each fidelity's replicas)"),
+    adopt: list[Path] = typer.Option(None, "--adopt", help="a finished shearlab run folder to take as one of "
+                                                           "the study's runs instead of rerunning it (repeatable)"),
     protocol: Path = typer.Option(DEFAULT_PROTOCOL, help="protocol file (YAML)"),
     out: Path = typer.Option(None, help="output folder (default runs/study-<card>)"),
     jobs: int = typer.Option(1, help="local processes for the independent runs"),
@@ -44,7 +47,7 @@ def study_command(
         typer.echo(f"shearlab study: {material.name} | {test.name} at σ_pre = {test.sigma_pre_kpa} kPa | "
                    f"{' < '.join(f.name for f in ladder)} | out {out}")
         result = run_study(material, test, ladder, replicas=replicas, out=out, jobs=jobs,
-                           scheduler=scheduler, tolerances=tolerances, progress=progress)
+                           scheduler=scheduler, tolerances=tolerances, progress=progress, adopt=adopt or ())
     except InputError as error:
         _fail(str(error))
     except SimulationError as error:

@@ -117,6 +117,45 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 0 and {p: p.stat().st_mtime for p in stamps} == stamps
 
+    # runs made elsewhere are adopted as tasks, not rerun: one seed per rung, both adopted
+    out2 = tmp_path / "adopting"
+    adopt = ["--replicas", "fast=1,slow=1", "--adopt", str(out / "fast" / "seed-1"), "--adopt", str(out / "slow" / "seed-1")]
+    args2 = ["study", str(card), "--fidelities", ",".join(rungs), "--protocol", str(protocol), "--out", str(out2)]
+    result = CliRunner().invoke(app, args2 + adopt)
+    assert result.exit_code == 0, result.output
+    adopted = pd.read_csv(out2 / "study_runs.csv")
+    assert list(adopted.fidelity) == ["fast", "slow"] and list(adopted.seed) == [1, 1]
+    for name in ("fast", "slow"):
+        mine, theirs = adopted[adopted.fidelity == name].iloc[0], runs[(runs.fidelity == name) & (runs.seed == 1)].iloc[0]
+        assert mine.phi_e_deg == theirs.phi_e_deg and mine.particle_steps == theirs.particle_steps  # not rerun
+        assert mine.wall_time_s == pytest.approx(theirs.wall_time_s, abs=30.0) and mine.task_time_s < 0.3 * theirs.task_time_s
+        assert mine.adopted_from == str(out / name / "seed-1") and mine.threads == 1
+    assert "adopted from" in (out2 / "study.md").read_text()
+    assert CliRunner().invoke(app, args2 + adopt).exit_code == 0   # adopting again: the same study
+    # refused in one line, before anything is copied
+    refusals = [
+        (["--replicas", "fast=1,slow=1", "--adopt", str(out / "fast" / "seed-2")], "seed 2 at fast"),
+        (["--adopt", str(tmp_path)], "no checkpoint.pkl"),
+        (["--adopt", str(out / "fast" / "seed-1"), "--adopt", str(out / "fast" / "seed-1")], "a second run"),
+        (["--replicas", "fast=2,quick=1"], "rung 'quick'"),
+        (["--replicas", "fast=two"], "not rung=count"),
+        (["--replicas", "0"], "allowed 1 … 100"),
+    ]
+    for extra, message in refusals:
+        result = CliRunner().invoke(app, args2[:-1] + [str(tmp_path / "refused")] + extra)
+        assert result.exit_code == 2 and message in result.stderr, (extra, result.output)
+        assert len(result.stderr.strip().splitlines()) == 1 and not (tmp_path / "refused").exists()
+    # a task folder that holds another run is not overwritten
+    result = CliRunner().invoke(app, args + ["--adopt", str(out2 / "slow" / "seed-1")])
+    assert result.exit_code == 2 and "already has a run there" in result.stderr
+    # a run of another card is refused
+    other = tmp_path / "other-grains.yaml"
+    other.write_text(yaml.safe_dump({**TEST_CARD, "contact": {**TEST_CARD["contact"], "static_friction": 0.5}}))
+    result = CliRunner().invoke(app, ["study", str(other), "--fidelities", ",".join(rungs), "--protocol",
+                                      str(protocol), "--out", str(tmp_path / "refused"), "--adopt",
+                                      str(out / "fast" / "seed-1")])
+    assert result.exit_code == 2 and "another card" in result.stderr and not (tmp_path / "refused").exists()
+
 
 def test_bad_study_options_are_one_line(tmp_path):
     from .conftest import ROOT

@@ -3,7 +3,7 @@
 A chute scene file (``protocols/transfer-chute.yaml``; a variant may be ``based_on`` another
 and name only what it changes) gives the plates (parallelograms in
 mm, two triangles each; a plate with ``belt_speed_m_s`` is a conveyor moving along its
-``edge_u``), the inflow box and mass rate, deletion boxes, the recording intervals and the
+``edge_u``; or a CAD part as an STL file, ``stl: hood.stl``, one plate of many facets), the inflow box and mass rate, deletion boxes, the recording intervals and the
 fidelities. The scene compiles only what it needs: triangles and conveyors, no cylinders,
 no servo, no periodic images.
 
@@ -59,6 +59,39 @@ def _vector(source, where, value, size=3) -> np.ndarray:
     return v
 
 
+STL_UNITS = {"mm": 1e-3, "m": 1.0}
+
+
+def _stl_plate(src, where, p: dict, parsed: list) -> "Plate":
+    """A plate given as an STL file: ``stl`` (relative to the scene file), ``stl_units`` (mm,
+    the default, or m) and ``offset_mm`` (added to every vertex). Not a belt: a conveyor needs
+    the direction of its surface, which a parallelogram's edge_u gives."""
+    from shearlab.engine.walls import read_stl
+
+    for key in p:
+        if key not in ("name", "stl", "stl_units", "offset_mm"):
+            raise _fail(src, f"{where}.{key}", p[key], "one of name, stl, stl_units, offset_mm (an STL plate "
+                                                       "is not a belt: give belts as parallelograms)")
+    name = _plate_name(src, where, p.get("name"), parsed)
+    if not isinstance(p["stl"], str) or not p["stl"]:
+        raise _fail(src, f"{where}.stl", p["stl"], "the path of an STL file, relative to the scene file")
+    units = p.get("stl_units", "mm")
+    if units not in STL_UNITS:
+        raise _fail(src, f"{where}.stl_units", units, "mm or m")
+    offset = _vector(src, f"{where}.offset_mm", p.get("offset_mm", [0, 0, 0])) * 1e-3
+    triangles = read_stl(p["stl"], scale=STL_UNITS[units], offset=offset, what=f"{src}: {where}.stl")
+    mesh = tuple(tuple(tuple(float(x) for x in v) for v in t) for t in triangles)
+    return Plate(name, None, None, None, None, stl=p["stl"], mesh_m=mesh)
+
+
+def _plate_name(src, where, name, parsed: list) -> str:
+    if not isinstance(name, str) or not name or any(c in name for c in " ,\t"):
+        raise _fail(src, f"{where}.name", name, "a name without spaces or commas")
+    if name in (q.name for q in parsed):
+        raise _fail(src, f"{where}.name", name, "a name no other plate has")
+    return name
+
+
 def _number(source, where, value, low, high) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not (low <= value <= high):
         raise _fail(source, where, value, f"a number in [{low:g}, {high:g}]")
@@ -76,6 +109,9 @@ def _scene_fields(path: Path, seen: tuple = ()) -> tuple[dict, str]:
     data = read_yaml(path, "a chute scene file")
     if not isinstance(data, dict):
         raise _fail(src, "(file)", type(data).__name__, "a mapping of scene fields")
+    for plate in data.get("plates") or []:  # an STL file is named relative to its scene file
+        if isinstance(plate, dict) and isinstance(plate.get("stl"), str) and plate["stl"]:
+            plate["stl"] = os.path.normpath(path.parent / plate["stl"])
     if "based_on" not in data:
         return data, src
     base_name = data.pop("based_on")
@@ -102,17 +138,24 @@ def _merged(base: dict, over: dict) -> dict:
 
 @dataclass(frozen=True)
 class Plate:
+    """A parallelogram (``corner + s edge_u + t edge_v``) or the facets of an STL file
+    (``stl``, ``mesh_m``: the triangles in metres); either is one group of triangles."""
+
     name: str
-    corner_m: tuple
-    edge_u_m: tuple
-    edge_v_m: tuple
+    corner_m: tuple | None
+    edge_u_m: tuple | None
+    edge_v_m: tuple | None
     belt_speed_m_s: float | None = None
+    stl: str | None = None
+    mesh_m: tuple | None = None
 
     @property
     def is_belt(self) -> bool:
         return self.belt_speed_m_s is not None
 
     def triangles(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        if self.mesh_m is not None:
+            return [tuple(np.array(v) for v in t) for t in self.mesh_m]
         p0, u, v = (np.array(x) for x in (self.corner_m, self.edge_u_m, self.edge_v_m))
         return [(p0, p0 + u, p0 + u + v), (p0, p0 + u + v, p0 + v)]
 
@@ -188,15 +231,15 @@ class ChuteScene:
         for k, p in enumerate(plates):
             where = f"plates[{k}]"
             if not isinstance(p, dict):
-                raise _fail(src, where, p, "a mapping (name, corner_mm, edge_u_mm, edge_v_mm[, belt_speed_m_s])")
+                raise _fail(src, where, p, "a mapping (name, corner_mm, edge_u_mm, edge_v_mm[, belt_speed_m_s]) "
+                                           "or (name, stl[, stl_units, offset_mm])")
+            if "stl" in p:
+                parsed.append(_stl_plate(src, where, p, parsed))
+                continue
             for key in p:
                 if key not in ("name", "corner_mm", "edge_u_mm", "edge_v_mm", "belt_speed_m_s"):
                     raise _fail(src, f"{where}.{key}", p[key], "one of name, corner_mm, edge_u_mm, edge_v_mm, belt_speed_m_s")
-            name = p.get("name")
-            if not isinstance(name, str) or not name or any(c in name for c in " ,\t"):
-                raise _fail(src, f"{where}.name", name, "a name without spaces or commas")
-            if name in (q.name for q in parsed):
-                raise _fail(src, f"{where}.name", name, "a name no other plate has")
+            name = _plate_name(src, where, p.get("name"), parsed)
             corner = _vector(src, f"{where}.corner_mm", p.get("corner_mm")) * 1e-3
             u = _vector(src, f"{where}.edge_u_mm", p.get("edge_u_mm")) * 1e-3
             v = _vector(src, f"{where}.edge_v_mm", p.get("edge_v_mm")) * 1e-3
@@ -356,9 +399,12 @@ class ChuteResult:
         return write_chute_report(self, Path(path))
 
 
-def _outline(plate: Plate) -> list:
+def _outlines(plate: Plate) -> list:
+    """Closed polylines to draw a plate with: its parallelogram, or each facet of its mesh."""
+    if plate.mesh_m is not None:
+        return [[list(t[0]), list(t[1]), list(t[2]), list(t[0])] for t in plate.mesh_m]
     p0, u, v = (np.array(x) for x in (plate.corner_m, plate.edge_u_m, plate.edge_v_m))
-    return [list(map(float, q)) for q in (p0, p0 + u, p0 + u + v, p0 + v, p0)]
+    return [[list(map(float, q)) for q in (p0, p0 + u, p0 + u + v, p0 + v, p0)]]
 
 
 def _save(path: Path, state: dict) -> None:
@@ -373,13 +419,19 @@ def run_chute(material: Material, spec: ChuteScene, fidelity: str = "quick", *, 
     """Run the chute scene; every ``checkpoint_interval_s`` a checkpoint in ``out`` (with
     ``resume=True`` a killed run continues from the last one and gives the same records)."""
     from shearlab import __version__
+    from shearlab.chute_fidelity import chute_error_estimate
     from shearlab.vtk import write_particles_vtk, write_triangles_vtk
 
     fid = spec.fidelity(fidelity)
     duration = fid.duration_s or spec.duration_s
     out = Path(out) if out is not None else None
     checkpoint = out / "checkpoint.pkl" if out is not None else None
-    identity = json.dumps({"card": material.to_dict(), "scene": asdict(spec), "fidelity": fid.__dict__, "seed": seed},
+    scene_fields = asdict(spec)
+    for plate in scene_fields["plates"]:  # a parallelogram's identity as before STL plates existed
+        for key in ("stl", "mesh_m"):
+            if plate[key] is None:
+                del plate[key]
+    identity = json.dumps({"card": material.to_dict(), "scene": scene_fields, "fidelity": fid.__dict__, "seed": seed},
                           sort_keys=True, default=str)
     state = None
     if resume and checkpoint is not None and checkpoint.exists():
@@ -439,8 +491,8 @@ def run_chute(material: Material, spec: ChuteScene, fidelity: str = "quick", *, 
         "mass_rate_set_kg_s": spec.mass_rate_kg_s,
         "wall_laws": {name: {"mu_s": w.law.mu_s, "mu_r": w.law.mu_r, "k_adh": w.law.k_adh}
                       for name, w in ((w.name.rsplit(".", 1)[0], w) for w in scene.walls)},
-        "plates_m": [_outline(p) for p in spec.plates],
-        "error_estimate": "none measured yet for the chute's fidelities",
+        "plates_m": [line for p in spec.plates for line in _outlines(p)],
+        "error_estimate": chute_error_estimate(fid.name, material.name, spec.name),
     }
     final = None
     if scene.n:

@@ -4,8 +4,8 @@ Public API:
 
 * :class:`ContactLaw` — validated law parameters (linear, Hertz, MEPA; damping, friction,
   rolling resistance);
-* :func:`plane`, :func:`cylinder`, :func:`triangle` (:func:`plate`, :func:`mesh`),
-  :class:`Servo` — walls;
+* :func:`plane`, :func:`cylinder`, :func:`triangle` (:func:`plate`, :func:`mesh`,
+  :func:`stl_mesh` from an STL file), :class:`Servo` — walls;
 * :class:`Scene` — particles, walls and laws, advanced by a compiled multi-step kernel;
 * :func:`trace_contact` — one contact driven through a prescribed overlap history;
 * :func:`estimate_time_step` — the stable step from the stiffest reachable branch.
@@ -19,7 +19,7 @@ from shearlab.engine.laws import ContactLaw, damping_factor  # noqa: E402
 from shearlab.engine.scene import Scene  # noqa: E402
 from shearlab.engine.timestep import TimeStepEstimate, estimate_time_step  # noqa: E402
 from shearlab.engine.trace import trace_contact  # noqa: E402
-from shearlab.engine.walls import Servo, Wall, cylinder, mesh, plane, plate, triangle  # noqa: E402
+from shearlab.engine.walls import Servo, Wall, cylinder, mesh, plane, plate, read_stl, stl_mesh, triangle  # noqa: E402
 
 __all__ = [
     "ContactLaw",
@@ -33,6 +33,8 @@ __all__ = [
     "mesh",
     "plane",
     "plate",
+    "read_stl",
+    "stl_mesh",
     "trace_contact",
     "triangle",
 ]

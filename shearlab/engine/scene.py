@@ -33,6 +33,7 @@ import numpy as np
 import pandas as pd
 
 from shearlab.engine import neighbours as nb
+from shearlab.engine import wall_list as wl
 from shearlab.engine.jit import check_threads
 from shearlab.engine.laws import N_SLOTS, ContactLaw, history_columns
 from shearlab.engine.step import (
@@ -50,6 +51,7 @@ from shearlab.engine.step import (
     advance_kernel,
 )
 from shearlab.engine.timestep import DEFAULT_DT_SAFETY, estimate_time_step
+from shearlab.engine.wall_list import always_listed, carry_wall_history, dense_wall_list
 from shearlab.engine.walls import Wall
 from shearlab.errors import InputError, SimulationError
 
@@ -206,8 +208,11 @@ class Scene:
             self.body_ref[sel] = pos[sel] - w.origin
             self.vel[sel] = w.velocity + w.omega * np.cross(w.axis, pos[sel] - w.origin)
             self.omega[sel] = w.omega * w.axis
-        self.wall_hist = np.zeros((n * len(self.walls), self.history_width))
-        self.wall_in_contact = np.zeros(n * len(self.walls), dtype=np.uint8)
+        # per-particle wall lists (engine.wall_list), filled by the first rebuild
+        self.wall_start = np.zeros(n + 1, dtype=np.int64)
+        self.wall_partner = np.zeros(0, dtype=np.int64)
+        self.wall_hist = np.zeros((0, self.history_width))
+        self.wall_in_contact = np.zeros(0, dtype=np.uint8)
 
         # ---- wall arrays --------------------------------------------------------------
         nw = len(self.walls)
@@ -410,6 +415,8 @@ class Scene:
             self.wall_servo[w] = 0.0
         if target_force is not None:
             self.wall_servo[w, 1] = float(target_force)
+        if self.wall_kind[w] == TRIANGLE and (velocity is not None or servo is not None):
+            self._rebuild()  # a moving triangle is listed for every particle (engine.wall_list)
 
     def move_wall(self, name: str, origin) -> None:
         """Place a wall (and the kinematic particles glued to it) at a new origin between
@@ -502,13 +509,10 @@ class Scene:
         uids = np.arange(self._next_uid, self._next_uid + m, dtype=np.int64)
         self._uid = np.concatenate([self._uid, uids])
         self._next_uid += m
-        nw = len(self.walls)
-        width = self.history_width
-        self.wall_hist = np.concatenate([self.wall_hist, np.zeros((m * nw, width))])
-        self.wall_in_contact = np.concatenate([self.wall_in_contact, np.zeros(m * nw, dtype=np.uint8)])
-        # the old pair list, extended by empty rows for the new particles, is what the
-        # rebuild carries the history from
+        # the old pair and wall lists, extended by empty rows for the new particles, are what
+        # the rebuild carries the history from
         self.start = np.concatenate([self.start, np.full(m, self.start[-1], dtype=np.int64)])
+        self.wall_start = np.concatenate([self.wall_start, np.full(m, self.wall_start[-1], dtype=np.int64)])
         self.n += m
         self.force_buffer = None
         self.scratch = None
@@ -551,11 +555,14 @@ class Scene:
         in_contact[: owners.size] = self.in_contact[:count][kept_pair]
         self.in_contact = in_contact
         self.start = start
-        nw = len(self.walls)
-        if nw:
-            width = self.history_width
-            self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(n, nw, width)[keep].reshape(-1, width))
-            self.wall_in_contact = np.ascontiguousarray(self.wall_in_contact.reshape(n, nw)[keep].reshape(-1))
+        # the wall list, compacted: the rows of the particles that stay
+        wall_owner = np.repeat(np.arange(n), np.diff(self.wall_start))
+        kept_wall = keep[wall_owner]
+        self.wall_partner = self.wall_partner[kept_wall]
+        self.wall_hist = self.wall_hist[kept_wall]
+        self.wall_in_contact = self.wall_in_contact[kept_wall]
+        self.wall_start = np.zeros(n_new + 1, dtype=np.int64)
+        np.cumsum(np.bincount(new_slot[wall_owner[kept_wall]], minlength=n_new), out=self.wall_start[1:])
         for name in self._PARTICLE_ARRAYS:
             setattr(self, name, getattr(self, name)[keep])
         self._ids = new_caller[self._ids]
@@ -565,6 +572,14 @@ class Scene:
         self.scratch = None
         self._rebuild()
         return int(which.sum())
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickle, reading a scene saved before the per-particle wall lists: its history
+        (slot ``i * n_walls + w``) is that of a list holding every wall for every particle,
+        which the next rebuild prunes."""
+        self.__dict__.update(state)
+        if "wall_start" not in state:
+            self.wall_start, self.wall_partner = dense_wall_list(self.n, len(self.walls))
 
     def contact_pairs(self) -> pd.DataFrame:
         """The particle pairs in contact now (caller's order): ``i``, ``j``, ``overlap_m`` and
@@ -621,12 +636,20 @@ class Scene:
         if hasattr(self, "_uid"):
             self._uid = self._uid[order]
         nw = len(self.walls)
-        if nw:
-            width = self.history_width
-            wh = self.wall_hist.reshape(n, nw, width)[order].reshape(n * nw, width)
-            self.wall_hist = np.ascontiguousarray(wh)
-            self.wall_in_contact = np.ascontiguousarray(
-                self.wall_in_contact.reshape(n, nw)[order].reshape(-1))
+        # the walls each particle is tested against, their history carried by (particle, wall)
+        sparse = np.flatnonzero(self.wall_kind == TRIANGLE)
+        always = always_listed(self.wall_kind, self.wall_vel, self.wall_servo, self._periodic is not None)
+        sparse = np.setdiff1d(sparse, always).astype(np.int64)
+        cell_start_t, cell_tri = wl.bin_triangles(sparse, self.wall_origin, self.wall_edges, r_max + self.skin,
+                                                  lo, inv_h, n_cells)
+        wall_start, wall_partner = wl.build_wall_list(self.pos, self.radius, self.kin_group, always, self.skin,
+                                                      lo, inv_h, n_cells, cell_start_t, cell_tri,
+                                                      self.wall_origin, self.wall_edges)
+        self.wall_hist, self.wall_in_contact = carry_wall_history(
+            self.wall_start, self.wall_partner, self.wall_hist, self.wall_in_contact, new_of_old,
+            wall_start, wall_partner, max(nw, 1))
+        self.wall_start = wall_start
+        self.wall_partner = wall_partner
         # the new list is built into fresh arrays: the old ones, in the old order (mapped
         # through new_of_old inside), are what the history is carried from
         partner = np.empty_like(self.partner)
@@ -713,7 +736,7 @@ class Scene:
                     self.inv_mass, self.inv_inertia, self.inv_rolling, self.row_of,
                     self.kin_group, self.body_ref, self.pos_ref,
                     self.start, self.partner, self.shift, self.hist, self.in_contact,
-                    self.wall_hist, self.wall_in_contact,
+                    self.wall_hist, self.wall_in_contact, self.wall_start, self.wall_partner,
                     self.wall_kind, self.wall_origin, self.wall_normal, self.wall_radius,
                     self.wall_vel, self.wall_axis, self.wall_omega, self.wall_angle,
                     self.wall_row, self.wall_servo, self.wall_measured,

@@ -11,6 +11,10 @@ half steps):
 3. walls move with their prescribed or servo velocity (the servo acts on the wall force of
    the previous step).
 
+Each particle is tested only against the walls of its list (``wall_start``/``wall_partner``,
+built at each rebuild by :mod:`shearlab.engine.wall_list`), whose slots also hold the
+particle-wall contact history.
+
 The kernel returns early when a particle has moved more than half the skin (the caller
 rebuilds the neighbour list and calls again) or when a guard trips (NaN/inf or a speed
 blow-up, an overlap beyond the allowed fraction of the radius). Samples (wall force and
@@ -143,7 +147,7 @@ def advance_kernel(
     pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, inv_rolling, row_of,
     kin_group, body_ref, pos_ref,
     # neighbour list and contact history
-    start, partner, shift, hist, in_contact, wall_hist, wall_in_contact,
+    start, partner, shift, hist, in_contact, wall_hist, wall_in_contact, wall_start, wall_partner,
     # walls
     wall_kind, wall_origin, wall_normal, wall_radius, wall_vel, wall_axis, wall_omega,
     wall_angle, wall_row, wall_servo, wall_measured, wall_edges, wall_surface, wall_group,
@@ -410,7 +414,8 @@ def advance_kernel(
                 face_groups = 0  # bit g: the particle touches a face of triangle group g
                 n_points = 0  # edge and vertex contacts counted so far (in scratch[c])
                 if triangles is not None:
-                    for w in range(n_walls):
+                    for kw in range(wall_start[i], wall_start[i + 1]):
+                        w = wall_partner[kw]
                         if wall_kind[w] == TRIANGLE:
                             rx = xi - wall_origin[w, 0]
                             ry = yi - wall_origin[w, 1]
@@ -424,7 +429,8 @@ def advance_kernel(
                                 d2w = (rx - qx) ** 2 + (ry - qy) ** 2 + (rz - qz) ** 2
                                 if d2w < ri * ri:
                                     face_groups |= 1 << wall_group[w]
-                for w in range(n_walls):
+                for kw in range(wall_start[i], wall_start[i + 1]):  # this particle's walls (wall_list)
+                    w = wall_partner[kw]
                     kind = wall_kind[w]
                     ox = wall_origin[w, 0]
                     oy = wall_origin[w, 1]
@@ -499,7 +505,6 @@ def advance_kernel(
                                 nx = qx / rr
                                 ny = qy / rr
                                 nz = qz / rr
-                    kw = i * n_walls + w
                     if delta <= 0.0:
                         if wall_in_contact[kw]:
                             wall_in_contact[kw] = 0

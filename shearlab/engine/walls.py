@@ -24,6 +24,10 @@ rule is exact for a flat plate made of triangles and for convex folds; at a conc
 two faces both count, as two planes would. Triangles translate (``velocity``, a servo) but do
 not rotate.
 
+A particle is tested only against the walls of its list (``engine.wall_list``): every plane
+and cylinder, and the triangles within its radius plus the skin, so a CAD mesh
+(:func:`stl_mesh`) of thousands of facets costs only where particles are near it.
+
 Measured per wall, every step: the force the particles exert on it, the torque about its
 axis (through its origin), its origin and rotation angle.
 """
@@ -31,6 +35,7 @@ axis (through its origin), its origin and rotation angle.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -181,6 +186,46 @@ def mesh(vertices, faces, *, name: str = "mesh", group: int = 0, **options) -> l
     if faces.size and (faces.min() < 0 or faces.max() >= len(vertices)):
         raise InputError(f"{name}: face indices {faces.min()} … {faces.max()}: allowed 0 … {len(vertices) - 1}")
     return [triangle(*vertices[f], name=f"{name}.{k}", group=group, **options) for k, f in enumerate(faces)]
+
+
+def read_stl(path, *, scale: float = 1.0, offset=(0.0, 0.0, 0.0), what: str | None = None) -> np.ndarray:
+    """The triangles of an STL file (ASCII or binary, read with numpy-stl) as an (M, 3, 3)
+    array of vertices in metres: ``scale * v + offset`` (``scale`` 1e-3 for a file in mm).
+
+    Facets of zero area (slivers CAD exports leave) are dropped: they have no face to touch,
+    and their edges belong to the facets beside them. A missing, unreadable or empty file is
+    one :class:`InputError` naming it (``what``: how the message names the file's field).
+    """
+    from stl import mesh as stl_mesh
+
+    what = what or str(path)
+    if not Path(path).is_file():
+        raise InputError(f"{what} = {str(path)!r}: allowed an existing STL file (no such file)")
+    try:
+        vectors = np.asarray(stl_mesh.Mesh.from_file(str(path)).vectors, dtype=float)
+    except Exception as error:  # noqa: BLE001 - numpy-stl raises several kinds; one message
+        raise InputError(f"{what} = {str(path)!r}: allowed an ASCII or binary STL file "
+                         f"({type(error).__name__}: {error})") from None
+    vectors = scale * vectors.reshape(-1, 3, 3) + np.asarray(offset, dtype=float).reshape(1, 1, 3)
+    if vectors.size and not np.all(np.isfinite(vectors)):
+        raise InputError(f"{what} = {str(path)!r}: allowed finite vertex coordinates (NaN or inf in the file)")
+    edge_b = vectors[:, 1] - vectors[:, 0]
+    edge_c = vectors[:, 2] - vectors[:, 0]
+    area = np.linalg.norm(np.cross(edge_b, edge_c), axis=1)
+    longest = np.maximum((edge_b**2).sum(1), (edge_c**2).sum(1))
+    vectors = vectors[area > 1e-12 * np.maximum(longest, 1e-300)]
+    if not len(vectors):
+        raise InputError(f"{what} = {str(path)!r}: allowed an STL file with at least one facet of "
+                         f"non-zero area (none in the file)")
+    return vectors
+
+
+def stl_mesh(path, *, scale: float = 1.0, offset=(0.0, 0.0, 0.0), name: str = "mesh", group: int = 0,
+             **options) -> list[Wall]:
+    """The facets of an STL file (:func:`read_stl`) as a :func:`mesh` of one group."""
+    triangles = read_stl(path, scale=scale, offset=offset)
+    return mesh(triangles.reshape(-1, 3), np.arange(triangles.shape[0] * 3).reshape(-1, 3), name=name,
+                group=group, **options)
 
 
 def cylinder(origin, axis, radius: float, *, inside: bool = True, law: ContactLaw | None = None,

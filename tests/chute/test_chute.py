@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import textwrap
 
 import numpy as np
@@ -11,6 +12,7 @@ from typer.testing import CliRunner
 
 from shearlab.chute import ChuteScene, run_chute
 from shearlab.cli import app
+from shearlab.errors import InputError
 from shearlab.material import Material
 
 CARD = "materials/copper-ore-8mc.yaml"
@@ -207,3 +209,105 @@ def test_build_up_is_the_ore_at_rest_on_a_plate_with_what_is_bonded_to_it(tmp_pa
     dry = plate_loads(_Still(pos, speed, pairs, [False] * 5), spec)
     assert dry["buildup_hood_kg"] == 1 and dry["holdup_hood_kg"] == 7
     assert "buildup_feed-belt_kg" not in moist
+
+
+def _write_stl(path, corner, edge_u, edge_v, n_u, n_v, ascii=False):
+    """A parallelogram split into 2 n_u n_v facets, written as an STL file (numpy-stl)."""
+    from stl import mesh as stl_mesh
+
+    corner, edge_u, edge_v = (np.asarray(x, dtype=float) for x in (corner, edge_u, edge_v))
+    facets = []
+    for a in range(n_u):
+        for b in range(n_v):
+            p = [corner + (a + da) / n_u * edge_u + (b + db) / n_v * edge_v for da, db in ((0, 0), (1, 0), (1, 1), (0, 1))]
+            facets += [(p[0], p[1], p[2]), (p[0], p[2], p[3])]
+    data = np.zeros(len(facets), dtype=stl_mesh.Mesh.dtype)
+    data["vectors"] = np.array(facets)
+    stl_mesh.Mesh(data).save(str(path), mode=1 if ascii else 2)  # stl.Mode.ASCII / BINARY
+
+
+def test_an_stl_plate_is_read_relative_to_its_scene_file_in_its_units(tmp_path):
+    """The hood of the tiny scene as 160 facets in an STL file (metres, shifted by an offset),
+    named from a variant in another folder: the same rectangle, in the scene's triangles."""
+    from shearlab.chute import build_scene
+
+    (tmp_path / "parts").mkdir()
+    _write_stl(tmp_path / "parts" / "hood.stl", (0.0, -0.06, -0.01), (0, 0.12, 0), (0, 0, 0.3), 8, 10, ascii=True)
+    (tmp_path / "tiny.yaml").write_text(TINY)
+    (tmp_path / "parts" / "stl-hood.yaml").write_text(textwrap.dedent("""\
+        based_on: ../tiny.yaml
+        plates:
+          - {name: feed-belt, corner_mm: [-120, -50, 200], edge_u_mm: [140, 0, 0], edge_v_mm: [0, 100, 0], belt_speed_m_s: 1.0}
+          - {name: hood, stl: hood.stl, stl_units: m, offset_mm: [100, 0, 10]}
+          - {name: receiving-belt, corner_mm: [-50, -80, 0], edge_u_mm: [400, 0, 0], edge_v_mm: [0, 160, 0], belt_speed_m_s: 1.5}
+        """))
+    spec = ChuteScene.from_yaml(tmp_path / "parts" / "stl-hood.yaml")
+    hood = spec.plates[1]
+    assert hood.stl == str(tmp_path / "parts" / "hood.stl") and len(hood.triangles()) == 160
+    vertices = np.array([v for t in hood.triangles() for v in t])
+    np.testing.assert_allclose(vertices.min(0), [0.1, -0.06, 0.0], atol=1e-7)   # float32 in the file
+    np.testing.assert_allclose(vertices.max(0), [0.1, 0.06, 0.3], atol=1e-7)
+    area = sum(0.5 * np.linalg.norm(np.cross(b - a, c - a)) for a, b, c in hood.triangles())
+    assert area == pytest.approx(0.12 * 0.3, rel=1e-6)
+    scene, _, _ = build_scene(spec, Material.from_yaml(CARD), spec.fidelity("quick"))
+    hood_walls = [w for w in scene.walls if w.name.startswith("hood.")]
+    assert len(hood_walls) == 160 and len({w.group for w in hood_walls}) == 1   # one group: shared edges once
+
+
+@pytest.mark.parametrize("plate, message", [
+    ("{name: hood, stl: missing.stl}", "plates[1].stl = "),
+    ("{name: hood, stl: garbage.stl}", "allowed an STL file with at least one facet"),
+    ("{name: hood, stl: hood.stl, stl_units: inch}", "plates[1].stl_units = 'inch': allowed mm or m"),
+    ("{name: hood, stl: hood.stl, belt_speed_m_s: 1.0}", "plates[1].belt_speed_m_s = 1.0: allowed one of name, stl"),
+])
+def test_a_bad_stl_plate_gets_one_line(tmp_path, plate, message):
+    _write_stl(tmp_path / "hood.stl", (100, -60, 0), (0, 120, 0), (0, 0, 300), 2, 2)
+    (tmp_path / "garbage.stl").write_text("this is not a mesh\n")
+    path = tmp_path / "bad.yaml"
+    path.write_text(TINY.replace("{name: hood, corner_mm: [100, -60, 0], edge_u_mm: [0, 120, 0], edge_v_mm: [0, 0, 300]}", plate))
+    result = CliRunner().invoke(app, ["chute", CARD, "--scene", str(path), "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2, result.output
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert len(lines) == 1 and str(path) in lines[0] and message in lines[0], lines
+    assert not (tmp_path / "o").exists()
+
+
+def _fake_chute_run(folder, removed, hood, clustered, stiffness, material="copper-ore-8mc", duration=0.3):
+    """A chute run's files as the comparison reads them (flow, clusters, run.json)."""
+    folder.mkdir(parents=True)
+    times = np.arange(1, int(round(duration / 0.1)) + 1) * 0.1
+    pd.DataFrame({"time_s": times, "removed_kg": removed * times / times[-1], "in_scene_kg": 1.0,
+                  "holdup_hood_kg": hood, "buildup_hood_kg": 0.5 * hood, "holdup_receiving-belt_kg": 0.2}
+                 ).to_csv(folder / "flow.csv", index=False)
+    rows = []
+    for t in times:
+        rows += [{"particles": 5, "mass_kg": clustered, "equivalent_radius_mm": 4.0, "time_s": t},
+                 {"particles": 1, "mass_kg": 1.0 - clustered, "equivalent_radius_mm": 2.0, "time_s": t}]
+    pd.DataFrame(rows).to_csv(folder / "clusters.csv", index=False)
+    (folder / "run.json").write_text(json.dumps({"material": material, "scene": "belt-to-belt transfer chute",
+                                                 "fidelity": {"stiffness_scale": stiffness}, "duration_s": duration,
+                                                 "wall_time_s": 10.0 / stiffness, "particle_steps": 1e6}))
+
+
+def test_a_quick_chute_run_is_compared_with_a_finer_one_at_their_common_end(tmp_path):
+    from shearlab.chute_fidelity import chute_error_estimate, compare_chute_runs
+
+    _fake_chute_run(tmp_path / "q", removed=2.0, hood=0.3, clustered=0.9, stiffness=0.01)
+    _fake_chute_run(tmp_path / "s", removed=1.5, hood=0.4, clustered=0.8, stiffness=0.1, duration=0.5)
+    est = compare_chute_runs({"quick": tmp_path / "q", "standard": tmp_path / "s"}, out=tmp_path)
+    assert est["t_s"] == pytest.approx(0.3) and est["reference"] == "standard"
+    ref = est["rungs"]["standard"]["values"]
+    assert ref["outflow_kg"] == pytest.approx(1.5 * 0.3 / 0.5)      # the reference read at t = 0.3 s
+    errors = est["rungs"]["quick"]["errors"]
+    assert errors["outflow_kg"]["relative"] == pytest.approx((2.0 - 0.9) / 0.9)
+    assert errors["holdup_hood_kg"]["absolute"] == pytest.approx(-0.1)
+    assert errors["buildup_kg"]["relative"] == pytest.approx(-0.25)
+    assert errors["clustered_fraction"]["absolute"] == pytest.approx(0.1)
+    assert errors["in_scene_kg"]["relative"] == 0.0
+    text = chute_error_estimate("quick", "copper-ore-8mc", "belt-to-belt transfer chute", search=tmp_path)
+    assert "against standard" in text and "outflow +122 %" in text and "build-up -25 %" in text
+    assert "none measured" in chute_error_estimate("quick", "copper-ore-dry", "belt-to-belt transfer chute", search=tmp_path)
+    assert "reference" in chute_error_estimate("standard", "copper-ore-8mc", "belt-to-belt transfer chute", search=tmp_path)
+    _fake_chute_run(tmp_path / "dry", removed=2.0, hood=0.3, clustered=0.0, stiffness=0.01, material="copper-ore-dry")
+    with pytest.raises(InputError, match="allowed the same material as .*copper-ore-dry"):
+        compare_chute_runs({"quick": tmp_path / "dry", "standard": tmp_path / "s"})

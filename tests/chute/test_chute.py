@@ -311,3 +311,20 @@ def test_a_quick_chute_run_is_compared_with_a_finer_one_at_their_common_end(tmp_
     _fake_chute_run(tmp_path / "dry", removed=2.0, hood=0.3, clustered=0.0, stiffness=0.01, material="copper-ore-dry")
     with pytest.raises(InputError, match="allowed the same material as .*copper-ore-dry"):
         compare_chute_runs({"quick": tmp_path / "dry", "standard": tmp_path / "s"})
+
+
+def test_the_shipped_chute_scenes_parse_and_the_curved_spoon_is_its_stl_part():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "protocols"
+    scenes = {p.name: ChuteScene.from_yaml(p) for p in sorted(root.glob("transfer-chute*.yaml"))}
+    assert {"transfer-chute.yaml", "transfer-chute-adhesive-liners.yaml", "transfer-chute-curved-spoon.yaml"} <= set(scenes)
+    flat = {p.name: p for p in scenes["transfer-chute.yaml"].plates}
+    curved = {p.name: p for p in scenes["transfer-chute-curved-spoon.yaml"].plates}
+    assert set(curved) == set(flat) and curved["hood"] == flat["hood"]
+    spoon = np.array([v for t in curved["spoon"].triangles() for v in t])
+    assert len(curved["spoon"].triangles()) == 32
+    # the same two edges as the flat spoon, the ends at 55 and 15 deg (facets: the chords)
+    ends = [(spoon[:, 0].max(), spoon[:, 2].max()), (spoon[:, 0].min(), spoon[:, 2].min())]
+    np.testing.assert_allclose(ends, [(0.35, 0.25), (0.05, 0.04)], atol=1e-6)
+    np.testing.assert_allclose([spoon[:, 1].min(), spoon[:, 1].max()], [-0.2, 0.2], atol=1e-7)

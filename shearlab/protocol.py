@@ -219,7 +219,8 @@ class Preshear:
     Steady: over the last ``windows`` windows of ``window_mm`` each, the least-squares trend
     of τ changes it by less than the fidelity's ``steady_tolerance`` (relative to the mean)
     per window, and the last two window means differ by less than that too, after at least
-    ``min_displacement_mm``; the preshear point is the last window's mean (σ, τ). A trend
+    ``min_displacement_mm``; the preshear point is the last window's mean (σ, τ). Not
+    steady: it stops after ``max_displacement_mm`` (both limits rounded up to whole windows). A trend
     over several windows is not fooled by the fluctuations of a small cell the way a
     comparison of two windows is.
     """
@@ -242,14 +243,18 @@ class Preshear:
             frames, start = list(resume["frames"]), resume["start"]
         window_samples = max(2, int(round(self.window_mm / fidelity.sample_displacement_mm)))
         chunk = _steps_for_displacement(model, self.window_mm, v)
+        # the displacements as counts of windows: a window of whole time steps falls a hair
+        # short of window_mm, and comparing the summed mm with the limit added a window
+        max_windows, min_windows = (max(1, math.ceil(mm / self.window_mm - 1e-6))
+                                    for mm in (self.max_displacement_mm, self.min_displacement_mm))
         reached = False
         while True:
             frames.append(_advance(model, chunk, window_samples, label))
             rec = pd.concat(frames, ignore_index=True)
             moved = float(rec.shear_displacement_mm.iloc[-1] - start)
             status = f"τ {rec.tau_kpa.iloc[-window_samples:].mean():.2f} kPa at {moved:.1f} mm"
-            progress(label, min(1.0, moved / self.max_displacement_mm), status)
-            if len(frames) >= max(2, self.windows) and moved >= self.min_displacement_mm:
+            progress(label, min(1.0, len(frames) / max_windows), status)
+            if len(frames) >= max(2, self.windows, min_windows):
                 recent = pd.concat(frames[-self.windows:], ignore_index=True)
                 mean = abs(float(recent.tau_kpa.mean()))
                 slope = np.polyfit(recent.shear_displacement_mm, recent.tau_kpa, 1)[0]
@@ -258,7 +263,7 @@ class Preshear:
                 if abs(slope) * self.window_mm <= tol and change <= tol:
                     reached = True
                     break
-            if moved >= self.max_displacement_mm:
+            if len(frames) >= max_windows:
                 break
             checkpoint({"frames": frames, "start": start})
         model.set_shear_velocity(0.0)

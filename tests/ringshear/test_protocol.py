@@ -276,3 +276,25 @@ def test_a_run_may_resume_on_another_thread_count(test_material):
     assert _same_identity(two, one)
     other_seed = _identity(test, test_material, TEST_FIDELITY.cell, TEST_FIDELITY, 4)
     assert not _same_identity(other_seed, one)
+
+
+def test_a_preshear_that_never_becomes_steady_stops_at_its_maximum_displacement(finished_run):
+    """Four windows of 0.25 mm for a maximum of 1 mm, not five: a window of whole time steps
+    falls a hair short of 0.25 mm, and the sum of four must still count as 1 mm."""
+    import dataclasses
+    import pickle
+
+    from shearlab.protocol import Preshear
+    from shearlab.run import CHECKPOINT
+
+    _, out = finished_run
+    with open(out / CHECKPOINT, "rb") as handle:
+        model = pickle.loads(pickle.load(handle)["saved_preshear"])
+    never = dataclasses.replace(TEST_FIDELITY, steady_tolerance=1e-12)   # no τ is ever steady
+    base = model.scene.wall_index("base")
+    angle0 = float(model.scene.wall_angle[base])
+    result = Preshear(sigma_kpa=10.0, window_mm=0.25, windows=2, min_displacement_mm=0.5,
+                      max_displacement_mm=1.0).run(model, never)
+    moved_mm = (float(model.scene.wall_angle[base]) - angle0) * TEST_CELL.shear_radius_m * 1e3
+    assert not result.reached and "no steady state within 1.0 mm" in result.note
+    assert moved_mm == pytest.approx(1.0, abs=0.01)

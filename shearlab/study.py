@@ -412,7 +412,10 @@ def error_estimate_for(fidelity: Fidelity, material_name: str | None = None,
         if error is not None:
             parts.append(f"{label.split(' ')[0]} {error:+.1f}°" if kind == "absolute" else
                          f"{label.split(' ')[0]} {100 * error:+.0f} %")
-    return f"against {data['finest']} in {path} ({data['material']}, {rung['replicas']} replicas): " + ", ".join(parts)
+    test = data.get("test") or {}
+    of = f", {test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
+    return (f"against {data['finest']} in {path} ({data['material']}{of}, {rung['replicas']} replicas): "
+            + ", ".join(parts))
 
 
 def _fmt(value, unit: str) -> str:

@@ -70,11 +70,11 @@ def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
     assert "none measured yet" in error_estimate_for(quick, "x", search=tmp_path)
     (tmp_path / "copper").mkdir()
     (tmp_path / "copper" / "error_estimates.json").write_text(json.dumps({
-        "material": "copper-ore-8mc", "finest": "fine", "rungs": {
+        "material": "copper-ore-8mc", "finest": "fine", "test": {"name": "a locus", "sigma_pre_kpa": 38.7}, "rungs": {
             "quick": {"replicas": 3, "wall_time_s": 200, "phi_e_deg_error": -0.8, "tau_c_kpa_error": 0.12},
             "fine": {"replicas": 3, "wall_time_s": 9000, "phi_e_deg_spread": 0.4, "tau_c_kpa_spread": 0.3}}}))
     text = error_estimate_for(quick, "copper-ore-8mc", search=tmp_path)
-    assert "against fine" in text and "φe -0.8°" in text and "τc +12 %" in text
+    assert "against fine" in text and "φe -0.8°" in text and "τc +12 %" in text and "a locus at σpre 38.7 kPa" in text
     assert "finest rung" in error_estimate_for(Fidelity.load("fine"), "copper-ore-8mc", search=tmp_path)
 
 

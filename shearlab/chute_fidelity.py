@@ -124,6 +124,9 @@ def chute_error_estimate(fidelity: str, material: str, scene: str, search: Path 
             data = None
     if not data or data.get("material") != material or data.get("scene") != scene or fidelity not in data.get("rungs", {}):
         return "none measured yet for this card, scene and fidelity"
+    from shearlab.study import shown_path
+
+    path = shown_path(path)
     if fidelity == data["reference"]:
         return f"the reference of {path} (errors of quicker fidelities are measured against it; one run, no spread)"
     errors = data["rungs"][fidelity]["errors"]

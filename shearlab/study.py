@@ -402,6 +402,7 @@ def error_estimate_for(fidelity: Fidelity, material_name: str | None = None,
     if not found:
         return "none measured yet for this fidelity (shearlab study has not been run)"
     _, path, data = min(found, key=lambda f: (f[0], f[1]))
+    path = shown_path(path)
     rung = data["rungs"][fidelity.name]
     if fidelity.name == data["finest"]:
         return (f"the finest rung of {path} (errors are measured against it); replica spread φe "
@@ -416,6 +417,16 @@ def error_estimate_for(fidelity: Fidelity, material_name: str | None = None,
     of = f", {test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
     return (f"against {data['finest']} in {path} ({data['material']}{of}, {rung['replicas']} replicas): "
             + ", ".join(parts))
+
+
+def shown_path(path) -> str:
+    """A file of the project as a report names it: relative to the project's root (the same
+    on every machine), or as it is when it lies elsewhere."""
+    path = Path(path).resolve()
+    try:
+        return str(path.relative_to(STUDY_DIR.parents[1]))
+    except ValueError:
+        return str(path)
 
 
 def _fmt(value, unit: str) -> str:

@@ -1,12 +1,12 @@
 """How wrong the quick chute fidelity is: two finished chute runs of one card, compared.
 
     .venv/bin/python bench/chute_fidelity.py reports/chute/copper-ore-8mc-quick \\
-        reports/chute/copper-ore-8mc-standard [--names quick,standard] [--out reports/chute]
+        reports/chute/copper-ore-8mc-standard [--names quick,standard] [--out reports/chute/copper-ore-8mc-standard]
 
 Runs made with ``shearlab chute CARD --fidelity quick`` and ``--fidelity standard`` (the
 reference, last). Prints every output at the runs' common end time and the quick run's error
 against the reference (``shearlab.chute_fidelity``), and writes ``error_estimates.json`` to
-``--out``, which every later ``shearlab chute`` report of this card and scene quotes. The last
+``--out`` (beside the reference run), which every later ``shearlab chute`` report of this card and scene quotes. The last
 line is the wall-time ratio reference / quick.
 """
 

@@ -15,8 +15,9 @@ fidelities, compared at their common end time.
 The last rung is the reference; each other rung's error is its value minus the reference's,
 absolute (kg, a fraction, particles) and, where the reference is not near zero, relative.
 One run per rung, one seed: the comparison has no replica spread, and says so. It writes
-``error_estimates.json`` beside the runs (``reports/chute/`` for the committed one), which
-``shearlab chute`` quotes in every report of a compared fidelity (:func:`chute_error_estimate`).
+``error_estimates.json`` to ``out`` (the committed ones lie beside their reference runs in
+``reports/chute/<run>/``), which ``shearlab chute`` quotes in every report of a compared card,
+scene and fidelity (:func:`chute_error_estimate`).
 """
 
 from __future__ import annotations
@@ -113,16 +114,21 @@ def _finite(value):
 
 
 def chute_error_estimate(fidelity: str, material: str, scene: str, search: Path | None = None) -> str:
-    """What a chute report states as its fidelity's error: the committed comparison of this
-    card and scene that has the fidelity, or that none exists."""
-    path = Path(search or CHUTE_REPORTS) / "error_estimates.json"
-    data = None
-    if path.is_file():
+    """What a chute report states as its fidelity's error: a committed comparison of this
+    card and scene that has the fidelity (``error_estimates.json`` in ``search`` or one folder
+    below it, beside its reference run), or that none exists."""
+    search = Path(search or CHUTE_REPORTS)
+    data = path = None
+    for candidate in sorted([search / "error_estimates.json", *search.glob("*/error_estimates.json")]):
         try:
-            data = json.loads(path.read_text())
-        except ValueError:
-            data = None
-    if not data or data.get("material") != material or data.get("scene") != scene or fidelity not in data.get("rungs", {}):
+            found = json.loads(candidate.read_text())
+        except (OSError, ValueError):
+            continue
+        if (found.get("material") == material and found.get("scene") == scene
+                and fidelity in found.get("rungs", {})):
+            data, path = found, candidate
+            break
+    if data is None:
         return "none measured yet for this card, scene and fidelity"
     from shearlab.study import shown_path
 

@@ -311,6 +311,13 @@ def test_a_quick_chute_run_is_compared_with_a_finer_one_at_their_common_end(tmp_
     _fake_chute_run(tmp_path / "dry", removed=2.0, hood=0.3, clustered=0.0, stiffness=0.01, material="copper-ore-dry")
     with pytest.raises(InputError, match="allowed the same material as .*copper-ore-dry"):
         compare_chute_runs({"quick": tmp_path / "dry", "standard": tmp_path / "s"})
+    # a second card's comparison, beside its reference run one folder down, is found by card
+    _fake_chute_run(tmp_path / "dry-standard", removed=1.0, hood=0.3, clustered=0.0, stiffness=0.1,
+                    material="copper-ore-dry")
+    compare_chute_runs({"quick": tmp_path / "dry", "standard": tmp_path / "dry-standard"}, out=tmp_path / "dry-standard")
+    dry = chute_error_estimate("quick", "copper-ore-dry", "belt-to-belt transfer chute", search=tmp_path)
+    assert "dry-standard/error_estimates.json" in dry and "outflow +100 %" in dry
+    assert "outflow +122 %" in chute_error_estimate("quick", "copper-ore-8mc", "belt-to-belt transfer chute", search=tmp_path)
 
 
 def test_the_shipped_chute_scenes_parse_and_the_curved_spoon_is_its_stl_part():

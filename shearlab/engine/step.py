@@ -413,6 +413,15 @@ def advance_kernel(
                 zi = pos[i, 2]
                 face_groups = 0  # bit g: the particle touches a face of triangle group g
                 n_points = 0  # edge and vertex contacts counted so far (in scratch[c])
+                # a contact passing from one triangle of a group to the next this step (a
+                # seam of a plate or mesh) keeps its history: the triangle contacts that
+                # ended and began, counted, the first ended one's history kept until the end
+                ended_slot = -1
+                ended_group = -1
+                n_ended = 0
+                started_slot = -1
+                started_group = -1
+                n_started = 0
                 if triangles is not None:
                     for kw in range(wall_start[i], wall_start[i + 1]):
                         w = wall_partner[kw]
@@ -508,9 +517,19 @@ def advance_kernel(
                     if delta <= 0.0:
                         if wall_in_contact[kw]:
                             wall_in_contact[kw] = 0
+                            if triangles is not None and kind == TRIANGLE:
+                                n_ended += 1
+                                if ended_slot < 0:  # cleared below, or handed to its successor
+                                    ended_slot = kw
+                                    ended_group = wall_group[w]
+                                    continue
                             for h in range(wall_hist.shape[1]):
                                 wall_hist[kw, h] = 0.0
                         continue
+                    if triangles is not None and kind == TRIANGLE and not wall_in_contact[kw]:
+                        n_started += 1
+                        started_slot = kw
+                        started_group = wall_group[w]
                     wall_in_contact[kw] = 1
                     contacts += 1
                     ratio = delta / ri
@@ -565,6 +584,14 @@ def advance_kernel(
                     wall_acc[c, w, 3] -= (ax * (ry * cfz - rz * cfy) + ay * (rz * cfx - rx * cfz)
                                           + az * (rx * cfy - ry * cfx) + ax * cax + ay * cay
                                           + az * caz)
+                if triangles is not None and ended_slot >= 0:
+                    # one contact ended and one began in the same group: the same contact
+                    # across a seam; it goes on with its history from the next step
+                    if n_ended == 1 and n_started == 1 and started_group == ended_group:
+                        for h in range(wall_hist.shape[1]):
+                            wall_hist[started_slot, h] = wall_hist[ended_slot, h]
+                    for h in range(wall_hist.shape[1]):
+                        wall_hist[ended_slot, h] = 0.0
                 force[i, 0] = fx
                 force[i, 1] = fy
                 force[i, 2] = fz

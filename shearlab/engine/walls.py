@@ -21,8 +21,12 @@ edge must not count one contact per triangle. Rule (choice left open by the seed
 contacts always count; an edge or vertex contact counts only when the sphere has no face
 contact in that group, and once per point (the same edge seen from its two triangles). The
 rule is exact for a flat plate made of triangles and for convex folds; at a concave fold the
-two faces both count, as two planes would. Triangles translate (``velocity``, a servo) but do
-not rotate.
+two faces both count, as two planes would. A contact that passes from one triangle of a
+group to the next (across a seam: one contact of the group ends and one begins in the same
+step) keeps its history, so a sliding or stuck particle keeps its tangential spring and its
+MEPA loading history, as on one plane; it starts afresh only where that pairing is not
+unique (several contacts of a group ending or beginning at once). Triangles translate
+(``velocity``, a servo) but do not rotate.
 
 A particle is tested only against the walls of its list (``engine.wall_list``): every plane
 and cylinder, and the triangles within its radius plus the skin, so a CAD mesh

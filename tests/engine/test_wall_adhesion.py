@@ -94,3 +94,34 @@ def test_without_adhesion_any_pull_tears_it_off():
     assert pull_off_force(dry, x_max) == 0.0
     _pull(scene, 0.1 * PRESS)
     assert scene.positions[0, 2] > R and scene.velocities[0, 2] > 0
+
+
+def _on_plate(law: ContactLaw, start_xy) -> Scene:
+    """The sphere pressed onto a plate of two triangles (its seam the diagonal y = x)."""
+    from shearlab.engine import plate
+
+    walls = plate((-0.01, -0.01, 0), (0.02, 0, 0), (0, 0.02, 0), law=law, name="plate")
+    walls.append(plane((0, 0, -1.0), (0, 0, 1), law=law, surface_velocity=(1e-9, 0, 0), name="far"))
+    scene = Scene([R], [[start_xy[0], start_xy[1], R]], density=RHO, law=LAW, walls=walls,
+                  gravity=(0, 0, -PRESS), impact_speed=0.1)
+    scene.advance(int(0.02 / scene.dt))
+    return scene
+
+
+@pytest.mark.parametrize("seam", [True, False])
+def test_a_stuck_sphere_sliding_across_a_plates_seam_keeps_its_adhesion(seam):
+    """Held at 0.9 of its pull-off force, the sphere slides (frictionless wall) from one
+    triangle of a plate onto the other: the contact keeps the history that holds it. Were
+    the history cleared at the seam, the contact would start afresh and the pull tear it off."""
+    slippery = LAW.with_(mu_s=0.0)
+    scene = _on_plate(slippery, (0.0006, -0.0006) if seam else (0.004, -0.008))
+    x_max_column = history_columns(True, True, False)
+    x_max = float(scene.wall_hist[scene.wall_in_contact.astype(bool)][0, x_max_column])
+    _pull(scene, 0.9 * pull_off_force(slippery, x_max) / MASS)
+    assert scene.positions[0, 2] < R                          # held before it slides
+    scene.vel[0, :2] = (-0.02, 0.02)                          # across y = x within 0.04 s
+    scene.advance(int(0.08 / scene.dt))
+    x, y, z = scene.positions[0]
+    assert (y > x) == seam                                     # crossed the seam (or not)
+    assert z < R and abs(scene.velocities[0, 2]) < 1e-5        # still held, at rest in z
+    assert int(scene.wall_in_contact.sum()) == 1

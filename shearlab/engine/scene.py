@@ -642,9 +642,9 @@ class Scene:
         sparse = np.setdiff1d(sparse, always).astype(np.int64)
         cell_start_t, cell_tri = wl.bin_triangles(sparse, self.wall_origin, self.wall_edges, r_max + self.skin,
                                                   lo, inv_h, n_cells)
-        wall_start, wall_partner = wl.build_wall_list(self.pos, self.radius, self.kin_group, always, self.skin,
-                                                      lo, inv_h, n_cells, cell_start_t, cell_tri,
-                                                      self.wall_origin, self.wall_edges)
+        wall_start, wall_partner = wl.build_wall_list(self.pos, self.radius, self.kin_group, cells[order], always,
+                                                      self.skin, cell_start_t, cell_tri, self.wall_origin,
+                                                      self.wall_edges)
         self.wall_hist, self.wall_in_contact = carry_wall_history(
             self.wall_start, self.wall_partner, self.wall_hist, self.wall_in_contact, new_of_old,
             wall_start, wall_partner, max(nw, 1))

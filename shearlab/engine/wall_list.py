@@ -91,10 +91,11 @@ def bin_triangles(sparse, wall_origin, wall_edges, cutoff, lo, inv_h, n_cells):
 
 
 @kernel
-def build_wall_list(pos, radius, kin_group, always, skin, lo, inv_h, n_cells, cell_start, cell_tri,
-                    wall_origin, wall_edges):
+def build_wall_list(pos, radius, kin_group, cells, always, skin, cell_start, cell_tri, wall_origin,
+                    wall_edges):
     """``(wall_start, wall_partner)``: each free particle's ``always`` walls merged with the
-    binned triangles of its cell that lie within ``r_i + skin``, ascending."""
+    binned triangles of its cell (``cells[i]``, the grid's ``neighbours.cell_index``) that lie
+    within ``r_i + skin``, ascending."""
     n = pos.shape[0]
     wall_start = np.zeros(n + 1, dtype=np.int64)
     wall_partner = np.empty(0, dtype=np.int64)
@@ -102,16 +103,7 @@ def build_wall_list(pos, radius, kin_group, always, skin, lo, inv_h, n_cells, ce
         for i in range(n):
             if kin_group[i] >= 0:
                 continue
-            cell = 0
-            stride = 1
-            for d in range(3):
-                ic = int((pos[i, d] - lo[d]) * inv_h[d])
-                if ic < 0:
-                    ic = 0
-                elif ic >= n_cells[d]:
-                    ic = n_cells[d] - 1
-                cell += ic * stride
-                stride *= n_cells[d]
+            cell = cells[i]
             cut = radius[i] + skin
             cut_sq = cut * cut
             a = 0

@@ -25,7 +25,7 @@ Card layout (every key, unit, default and range: :data:`SCHEMA`, or ``schema_row
                                                      radius_max_mm)
                           kind: table               (radius_mm, number_fraction | mass_fraction)
     contact:              law (mepa | hertz | linear), restitution, static_friction,
-                          rolling_friction, rolling_damping,
+                          rolling_friction, rolling_damping, friction_load,
                           mepa: n, k1_n_per_m_pow_n, k2_n_per_m_pow_n, k_adh_n_per_m_pow_n,
                                 kappa_t, filling_adhesion_fraction
                           linear: kn_n_per_m, kt_n_per_m, kappa_t
@@ -60,6 +60,10 @@ Choices (the seed, del Cid & Mustoe, leaves these open; each is a default a card
   (default ``adhesion_fraction = 0``: no adhesion to walls; the seed says nothing about it).
 * **Rolling damping** η_r of the Ai et al. (2011) type C dashpot: not in the seed; default 0
   (dashpot off, as in :class:`shearlab.engine.ContactLaw`).
+* **Friction load** ``friction_load`` (default ``elastic``): the load N that caps sliding
+  and rolling. ``elastic`` is Luding's ``N = max(0, f_hys + k_adh δ^n)``
+  (``../shared/REFERENCES.md`` §1.5); ``hysteretic`` is the seed's eq. (6),
+  ``f_t <= μs f_hys``; ``total`` is ``|fn|`` (LIGGGHTS, Yade). Walls take the card's choice.
 * **Tangential stiffness** ``k_t = κ n k1 δmax^(n-1)`` with ``kappa_t`` (κ, default 1) —
   κ = 1 is the seed's "k_t = k1" at n = 1 (``shearlab/engine/laws.py``, choice 6).
 * **Size distribution.** "±10 %" of the mean radius sets the truncation bounds
@@ -80,7 +84,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import truncnorm
 
-from shearlab.engine.laws import ContactLaw
+from shearlab.engine.laws import FRICTION_LOADS, ContactLaw
 from shearlab.engine.timestep import DEFAULT_DT_SAFETY, TimeStepEstimate, estimate_time_step, rayleigh_time
 from shearlab.errors import InputError
 from shearlab.yamlio import read_yaml
@@ -224,6 +228,9 @@ SCHEMA: tuple[KeySpec, ...] = (
     KeySpec("contact.rolling_friction", "mu_r", low=0.0, high=10.0, note="particle-particle μr"),
     KeySpec("contact.rolling_damping", "rolling_damping", low=0.0, high=1.0, required=False, default=0.0,
             note="η_r of the type C rolling dashpot; 0 = off"),
+    KeySpec("contact.friction_load", "friction_load", "choice", choices=tuple(FRICTION_LOADS), required=False,
+            default="elastic", note="the load N of the Coulomb and rolling caps: elastic = max(0, f_hys + "
+            "k_adh δ^n) (Luding), hysteretic = max(0, f_hys) (the seed's eq. 6), total = |fn| (LIGGGHTS)"),
     KeySpec("contact.filling_adhesion_fraction", "filling_adhesion_fraction", low=0.0, high=1.0,
             required=False, default=1.0, laws=_MEPA, note="k_adh during filling = fraction × k_adh"),
     # walls
@@ -534,6 +541,7 @@ class Material:
     kt: float | None = None  # N/m
     kappa_t: float = 1.0
     rolling_damping: float = 0.0
+    friction_load: str = "elastic"
     filling_adhesion_fraction: float = 1.0
     wall_rolling_friction: float | None = None
     wall_adhesion_fraction: float = 0.0
@@ -643,7 +651,8 @@ class Material:
     def contact_law(self) -> ContactLaw:
         """The particle-particle :class:`ContactLaw` (SI)."""
         common = dict(restitution=self.restitution, mu_s=self.mu_s, mu_r=self.mu_r,
-                      rolling_damping=self.rolling_damping, source=f"{self.card_path}: contact")
+                      rolling_damping=self.rolling_damping, friction_load=self.friction_load,
+                      source=f"{self.card_path}: contact")
         if self.law == "mepa":
             return ContactLaw("mepa", k1=self.loading_stiffness, k2=self.unloading_stiffness,
                               k_adh=self.k_adh, n=self.n, kappa_t=self.kappa_t, **common)
@@ -1025,6 +1034,8 @@ def _card_dict(material: Material) -> dict:
     def put(spec: KeySpec, value: Any) -> None:
         if value is None or (spec.kind == "text" and value == ""):
             return
+        if spec.kind == "choice" and not spec.required and value == spec.default:
+            return  # a choice added at its default leaves the dict, and run identities, as before
         if spec.kind == "number":
             value = _card_number(value, spec)
         elif spec.kind == "numbers":

@@ -185,6 +185,8 @@ BAD = [
      [f"{SIZE}.radius_min_mm = 3.2", "above the mean radius", "<= radius_mean_mm = 3.175 mm"]),
     ("key of another law", _set("contact.kn_n_per_m", 1e6),
      ["contact.kn_n_per_m = 1e+06", "only for law linear"]),
+    ("unknown friction load", _set("contact.friction_load", "seed"),
+     ["contact.friction_load = 'seed'", "one of elastic, total, hysteretic"]),
     ("unknown law with suggestion", _set("contact.law", "mepaa"),
      ["contact.law = 'mepaa'", "did you mean 'mepa'", "one of mepa, hertz, linear"]),
     ("k2 not derivable for n = 1", lambda d: (_set("contact.n", 1.0)(d), _delete("contact.k2_n_per_m_pow_n")(d)),
@@ -303,6 +305,25 @@ def test_filling_and_wall_adhesion_fractions():
     assert material.wall_law("base").mu_r == 0.05
     with pytest.raises(InputError, match="wall kind = 'roof'"):
         material.wall_law("roof")
+
+
+def test_friction_load_reaches_particle_and_wall_laws():
+    """``contact.friction_load`` (default Luding's ``elastic``; ``hysteretic`` the seed's
+    eq. 6) is the particle law's and every wall law's, and the parameter row carries it."""
+    from shearlab.engine.laws import FRICTION_LOAD, LOAD_ELASTIC, LOAD_HYSTERETIC
+    assert Material.from_dict(card_dict()).contact_law().friction_load == "elastic"
+    data = card_dict()
+    data["contact"]["friction_load"] = "hysteretic"
+    material = Material.from_dict(data)
+    laws = [material.contact_law(), material.filling_contact_law(), material.wall_law("wall"),
+            material.wall_law("base")]
+    assert [law.friction_load for law in laws] == ["hysteretic"] * 4
+    assert laws[0].row()[FRICTION_LOAD] == LOAD_HYSTERETIC
+    assert Material.from_dict(card_dict()).contact_law().row()[FRICTION_LOAD] == LOAD_ELASTIC
+    # written back only when chosen: older cards' dicts, hence their runs' checkpoint
+    # identities, stay as they were
+    assert Material.from_dict(material.to_dict()) == material
+    assert "friction_load" not in Material.from_dict(card_dict()).to_dict()["contact"]
 
 
 # ---- derived values -----------------------------------------------------------------------------

@@ -30,7 +30,9 @@ MEPA choices the seed leaves open (see ``../shared/REFERENCES.md`` §1), each te
    cleared; a new contact starts on virgin loading (done by the callers);
 5. Coulomb and rolling caps use the effective load ``N = max(0, f_hys + k_adh δ^n)``
    (Luding's ``f + k_c δ`` generalised; damping excluded), so a contact in tension can still
-   carry friction up to the adhesive pull;
+   carry friction up to the adhesive pull. The seed's own eq. (6), ``f_t <= μs f_hys``, is
+   ``friction_load='hysteretic'``: ``N = max(0, f_hys)``, no friction in tension and
+   ``k_adh δ^n`` less of it in compression;
 6. tangential stiffness ``k_t = κ n k1 δmax^(n-1)``; ``κ = 1`` at n = 1 is the seed's
    ``k_t = k1``;
 7. damping ``-γ_n v_n`` unclamped (adhesion allows tension), with ``k_b`` the coefficient of
@@ -72,10 +74,16 @@ K2 = 13  # mepa: unloading/reloading coefficient (N/m^n)
 K_ADH = 14  # mepa: adhesive coefficient (N/m^n)
 HZ_GN = 15  # hertz: gamma_n = HZ_GN sqrt(m* s) (= ALPHA_N sqrt(HZ_KN))
 HZ_GT = 16  # hertz: gamma_t = HZ_GT sqrt(m* s) (= ALPHA_T sqrt(HZ_KT))
-TOTAL_LOAD = 17  # 1: the Coulomb and rolling caps use |fn| with damping (LIGGGHTS, Yade)
+FRICTION_LOAD = 17  # which load N caps friction and rolling: one of the LOAD_* codes below
 N_SLOTS = 18
 
 NORMAL_LAWS = ("linear", "hertz", "mepa")
+
+# codes of the FRICTION_LOAD slot (``ContactLaw.friction_load``)
+LOAD_ELASTIC = 0.0  # N = max(0, f_hys + k_adh δ^n): choice 5, Luding's f + k_c δ
+LOAD_TOTAL = 1.0  # N = |fn| with damping and tension: LIGGGHTS and Yade
+LOAD_HYSTERETIC = 2.0  # N = max(0, f_hys): the seed's eq. (6), f_t <= μs f_hys
+FRICTION_LOADS = {"elastic": LOAD_ELASTIC, "total": LOAD_TOTAL, "hysteretic": LOAD_HYSTERETIC}
 
 
 # ---- kernels -----------------------------------------------------------------------------
@@ -146,6 +154,8 @@ def normal_force(p, delta, r_eff, m_eff, v_approach, x_max, d_max, hertz, mepa, 
                 x_max = x * (k2 + k_adh) / (k2 - k1)
                 d_max = x_max ** (1.0 / n)
         load = f + k_adh * x
+        if p[FRICTION_LOAD] == LOAD_HYSTERETIC:  # the seed's eq. (6): no friction in tension
+            load = f
         if load < 0.0:
             load = 0.0
         # stiffnesses of the tangential and rolling springs from the history, not the branch:
@@ -293,7 +303,7 @@ def contact_response(p, delta, nx, ny, nz, r_eff, m_eff, inv_rolling_inertia, le
                                          wix, wiy, wiz, wjx, wjy, wjz)
     fn, load, kn_tangent, kt, gamma_t, x_max, d_max = normal_force(
         p, delta, r_eff, m_eff, -vn, h[H_XMAX], h[H_DMAX], hertz, mepa, adhesive)
-    if p[TOTAL_LOAD] > 0.0:  # the convention of LIGGGHTS and Yade, for comparisons
+    if p[FRICTION_LOAD] == LOAD_TOTAL:  # the convention of LIGGGHTS and Yade, for comparisons
         load = abs(fn)
     fx = fn * nx
     fy = fn * ny
@@ -385,7 +395,7 @@ def contact_energy(p, delta, nx, ny, nz, r_eff, m_eff, inv_rolling_inertia, leve
         p, delta, r_eff, m_eff, 0.0, h_old[H_XMAX], h_old[H_DMAX], hertz, mepa, adhesive)
     fn_damped = normal_force(p, delta, r_eff, m_eff, -vn, h_old[H_XMAX], h_old[H_DMAX],
                              hertz, mepa, adhesive)[0]
-    if p[TOTAL_LOAD] > 0.0:
+    if p[FRICTION_LOAD] == LOAD_TOTAL:
         load = abs(fn_damped)
     damping = (fn_damped - fn) * (-vn) * dt  # γ_n v_n² dt
     plastic = 0.0
@@ -556,9 +566,11 @@ class ContactLaw:
       ``k_t = κ n k1 δmax^(n-1)`` (κ = 1 is the seed's ``k_t = k1``).
     * all: ``restitution`` (0 < e <= 1; e = 1 is undamped), ``mu_s`` (sliding friction),
       ``mu_r`` (rolling friction), ``rolling_damping`` (η_r of the type C dashpot);
-      ``friction_load``: the load N of the Coulomb and rolling caps, ``'elastic'`` (choice 5,
-      the default) or ``'total'``, ``|fn|`` with damping and tension as LIGGGHTS and Yade do
-      (for comparisons with those codes).
+      ``friction_load``: the load N of the Coulomb and rolling caps: ``'elastic'`` (choice 5,
+      the default: ``max(0, f_hys + k_adh δ^n)``, Luding's), ``'hysteretic'`` (the seed's
+      eq. (6), ``f_t <= μs f_hys``: ``max(0, f_hys)``, so a contact in tension has no
+      friction; the same as ``'elastic'`` without adhesion) or ``'total'`` (``|fn|`` with
+      damping and tension, as LIGGGHTS and Yade do; for comparisons with those codes).
     """
 
     normal: str
@@ -622,8 +634,8 @@ class ContactLaw:
                 self._fail("k_adh", self.k_adh, "a finite number >= 0")
         if not (0.0 < self.restitution <= 1.0):
             self._fail("restitution", self.restitution, "0 < e <= 1")
-        if self.friction_load not in ("elastic", "total"):
-            self._fail("friction_load", self.friction_load, "'elastic' or 'total'")
+        if self.friction_load not in FRICTION_LOADS:
+            self._fail("friction_load", self.friction_load, "one of " + ", ".join(map(repr, FRICTION_LOADS)))
         for name in ("mu_s", "mu_r", "rolling_damping", "kappa_t"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0.0):
@@ -662,7 +674,7 @@ class ContactLaw:
         p[ALPHA_T] = tangential_damping_factor(self.restitution, n)
         p[N_EXP] = n
         p[KAPPA_T] = self.kappa_t
-        p[TOTAL_LOAD] = 1.0 if self.friction_load == "total" else 0.0
+        p[FRICTION_LOAD] = FRICTION_LOADS[self.friction_load]
         if self.normal == "linear":
             p[K_N] = self.kn
             p[K_T] = self.kt if self.kt is not None else self.kappa_t * self.kn

@@ -176,6 +176,38 @@ def test_coulomb_limit_under_tension_uses_adhesive_load():
 
 
 @pytest.mark.parametrize("n", [1.0, 1.5])
+def test_coulomb_limit_hysteretic_load_is_the_seeds_eq_6(n):
+    """``friction_load='hysteretic'``: the seed's eq. (6), f_t <= μs f_hys. On virgin loading
+    the cap is μ k1 δ^n (the elastic load would add k_adh δ^n); at δp, where f_hys = 0, and in
+    tension the contact slides freely."""
+    mu = 0.35
+    d_max = 3e-6
+    slide = np.linspace(0, 1e-3, 200)[1:]  # far past any cap
+
+    def slid(path):  # then held and slid far past any cap
+        return (np.concatenate([path, np.full(slide.size, path[-1])]),
+                np.concatenate([np.zeros(path.size), slide]))
+
+    virgin, s = slid(ramp(0.0, d_max, steps=1000))
+    hyst = trace_contact("mepa", mepa(n, mu_s=mu, friction_load="hysteretic"), virgin, tangential=s)
+    elastic = trace_contact("mepa", mepa(n, mu_s=mu), virgin, tangential=s)
+    x = d_max**n
+    assert hyst.ft.values[-1] == pytest.approx(mu * K1 * x, rel=1e-9)
+    assert elastic.ft.values[-1] == pytest.approx(mu * (K1 + K_ADH) * x, rel=1e-9)
+    # unloaded to δp (f_hys = 0) and into tension halfway to the pull-off point
+    delta_p = d_max * (1 - K1 / K2) ** (1 / n)
+    d_min = d_max * ((K2 - K1) / (K2 + K_ADH)) ** (1 / n)
+    for end in (delta_p, 0.5 * (delta_p + d_min)):
+        path, s_path = slid(ramp(0.0, d_max, end, steps=1000))
+        df = trace_contact("mepa", mepa(n, mu_s=mu, friction_load="hysteretic"), path, tangential=s_path)
+        assert df.fn.values[-1] <= 1e-9 * K1 * x
+        assert abs(df.ft.values[-1]) < 1e-9 * mu * K1 * x
+    # without adhesion the two loads are one
+    plain = trace_contact("mepa", mepa(n, k_adh=0.0, mu_s=mu, friction_load="hysteretic"), virgin, tangential=s)
+    plain_elastic = trace_contact("mepa", mepa(n, k_adh=0.0, mu_s=mu), virgin, tangential=s)
+    np.testing.assert_array_equal(plain.ft.values, plain_elastic.ft.values)
+
+@pytest.mark.parametrize("n", [1.0, 1.5])
 def test_mepa_tangential_stiffness(n):
     """Choice 6: k_t = κ n k1 δmax^(n-1) (κ = 1 at n = 1 is the seed's k_t = k1)."""
     d_max = 4e-6

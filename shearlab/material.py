@@ -773,6 +773,7 @@ class Material:
             hertz_coefficient=self.hertz_reference_coefficient(),
             k_adh=self.k_adh if self.law == "mepa" else None,
             filling_k_adh=self.k_adh * self.filling_adhesion_fraction if self.law == "mepa" else None,
+            friction_load=self.friction_load,
             radius_min=self.size_distribution.bounds[0], radius_max=self.size_distribution.bounds[1],
             radius_mean=self.size_distribution.mean_radius(), radius_std=self.size_distribution.std_radius(),
             particle_volume_mean=self.particle_volume_mean(), particle_mass_mean=self.particle_mass_mean(),
@@ -808,6 +809,7 @@ class DerivedValues:
     hertz_coefficient: float  # N/m^1.5, 4/3 E* sqrt(R*) of two mean spheres
     k_adh: float | None
     filling_k_adh: float | None
+    friction_load: str
     radius_min: float
     radius_max: float
     radius_mean: float
@@ -844,6 +846,7 @@ class DerivedValues:
                 f"Hertz coefficient of two mean spheres = {self.hertz_coefficient:.4g} N/m^1.5")
             add("k_adh / k2", self.k_adh / self.k2, "-")
             add("k_adh while filling", self.filling_k_adh, unit, "filling_adhesion_fraction x k_adh")
+        add("friction load N (sliding and rolling caps)", self.friction_load, "-", FRICTION_LOAD_RULES[self.friction_load])
         add("radius range", f"{self.radius_min * 1e3:.4g} .. {self.radius_max * 1e3:.4g}", "mm")
         add("radius mean / std (sampled distribution)",
             f"{self.radius_mean * 1e3:.4g} / {self.radius_std * 1e3:.4g}", "mm")
@@ -1025,6 +1028,13 @@ def _unit_suffix(key: str) -> str:
         if key.endswith(suffix):
             return suffix
     return ""
+
+
+FRICTION_LOAD_RULES = {
+    "elastic": "N = max(0, f_hys + k_adh delta^n) (Luding)",
+    "hysteretic": "N = max(0, f_hys) (the seed's eq. 6)",
+    "total": "N = |fn|, damping included (LIGGGHTS, Yade)",
+}
 
 
 def _card_dict(material: Material) -> dict:

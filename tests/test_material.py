@@ -324,6 +324,12 @@ def test_friction_load_reaches_particle_and_wall_laws():
     # identities, stay as they were
     assert Material.from_dict(material.to_dict()) == material
     assert "friction_load" not in Material.from_dict(card_dict()).to_dict()["contact"]
+    # `validate --explain` names the rule in effect
+    from shearlab.engine.laws import FRICTION_LOADS
+    from shearlab.material import FRICTION_LOAD_RULES
+    assert set(FRICTION_LOAD_RULES) == set(FRICTION_LOADS)
+    row = [line for line in material.derived().table().splitlines() if line.startswith("friction load")]
+    assert row and "hysteretic" in row[0] and "eq. 6" in row[0]
 
 
 # ---- derived values -----------------------------------------------------------------------------

@@ -37,11 +37,11 @@ import pandas as pd
 
 import shearlab
 from shearlab.cell import CellModel, RingShearCell, build_cell
-from shearlab.errors import InputError
+from shearlab.errors import InputError, SimulationError
 from shearlab.fidelity import Fidelity
 from shearlab.material import Material
 from shearlab.protocol import Progress, StageResult, YieldLocusTest, _no_progress
-from shearlab.tasks import check_scheduler, run_tasks
+from shearlab.tasks import TaskFailure, check_scheduler, run_tasks
 from shearlab.vtk import write_particles_vtk
 
 CHECKPOINT = "checkpoint.pkl"
@@ -272,9 +272,12 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
     pending_points = []
     last_save = [time.perf_counter()]
 
-    def save_partial(loop: dict) -> None:
+    def save_partial(loop: dict | None = None) -> None:
+        """Checkpoint inside a stage, at most every ``checkpoint_every_s``; a stage of the
+        main sequence passes its loop state, a point keeps its own in ``point_partial``."""
         if out is not None and time.perf_counter() - last_save[0] >= checkpoint_every_s:
-            state["partial"] = loop
+            if loop is not None:
+                state["partial"] = loop
             _save(out, state)
             last_save[0] = time.perf_counter()
 
@@ -295,21 +298,33 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
         _write_stage_files(out, model, result)
         _save(out, state)
     if pending_points:
-        _run_points(state, pending_points, fidelity, jobs, out, progress, scheduler)
+        _run_points(state, pending_points, fidelity, jobs, out, progress, scheduler, save_partial)
     return _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, _elapsed(state), out)
 
 
-def _run_points(state, pending, fidelity, jobs, out, progress, scheduler=None) -> None:
+def _run_points(state, pending, fidelity, jobs, out, progress, scheduler=None, save_partial=None) -> None:
     """Shear points from the saved presheared state: in this process (``jobs`` 1), in ``jobs``
     local processes, or on a Dask cluster (``scheduler``). Each finished point is checkpointed
-    as it arrives, so a failed or killed point never costs a finished one."""
+    as it arrives, so a failed or killed point never costs a finished one; a point run in this
+    process also shows its progress and is checkpointed inside its stages (``save_partial``)."""
     groups: dict[str, list] = {}
     for label, stage in pending:
         groups.setdefault(label.split("-")[1], []).append((label, stage))
     done_labels = {r.label for r in state["results"]}
     todo = {key: g for key, g in sorted(groups.items()) if not all(lbl in done_labels for lbl, _ in g)}
     parallel = scheduler is not None or (jobs > 1 and len(todo) > 1)
-    threads = 1 if parallel else state["model"].scene.threads
+    if not parallel:
+        failures = {}
+        for key, group in todo.items():
+            try:
+                _run_point_here(state, key, group, fidelity, out, progress, save_partial)
+            except SimulationError as error:  # the other points still run, as on workers
+                state["point_partial"] = None
+                failures[key] = error
+        if failures:
+            raise TaskFailure(failures)
+        return
+    threads = 1
     payloads = {key: (state["saved_preshear"], group, fidelity, threads) for key, group in todo.items()}
     for _key, blob in run_tasks(_run_point, payloads, jobs=jobs, scheduler=scheduler):
         results, model = pickle.loads(blob)
@@ -318,6 +333,38 @@ def _run_points(state, pending, fidelity, jobs, out, progress, scheduler=None) -
             _write_stage_files(out, model, r)
             progress(r.label, 1.0, f"τ {r.tau_kpa or 0:.2f} kPa")
         _save(out, state)
+
+
+def _run_point_here(state, key, group, fidelity, out, progress, save_partial) -> None:
+    """One point (its unload and shear stages) in this process, from the saved presheared
+    state or from the point's own checkpoint (``state['point_partial']``: the point's model,
+    its finished stages and the running stage's loop state, saved with the run's checkpoint)."""
+    held = state.get("point_partial")
+    if held is not None and held["key"] == key:
+        model, results = held["model"], list(held["results"])
+    else:
+        model, results = pickle.loads(state["saved_preshear"]), []
+    model.scene.threads = state["model"].scene.threads
+
+    def save_point(loop: dict | None) -> None:
+        state["point_partial"] = {"key": key, "model": model, "results": list(results), "loop": loop}
+        if save_partial is not None:
+            save_partial()
+
+    for label, stage in group:
+        if label in {r.label for r in results}:
+            continue
+        loop = held["loop"] if held is not None and held["key"] == key else None
+        partial = loop if loop and loop.get("label") == label else None
+        results.append(_timed_stage(model, label, stage, fidelity, progress, partial, save_point))
+        if len(results) < len(group):  # a finished unload is kept even if the shear is killed
+            state["point_partial"] = {"key": key, "model": model, "results": list(results), "loop": None}
+            _save(out, state)
+    state["point_partial"] = None
+    for r in results:
+        state["results"].append(r)
+        _write_stage_files(out, model, r)
+    _save(out, state)
 
 
 def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wall, out) -> Result:

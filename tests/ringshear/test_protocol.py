@@ -94,6 +94,40 @@ def test_killed_and_resumed_run_repeats_the_uninterrupted_one(test_material, fin
     assert preshear.steps == reference_preshear.steps
 
 
+def test_a_point_killed_inside_its_shear_resumes_from_its_checkpoint(test_material, finished_run, tmp_path):
+    """The points of a saved-preshear run on one process show their progress and are
+    checkpointed inside their stages: killed in the second point's shear, the checkpoint holds
+    the first point, the second's finished unload and its shear's loop; resumed, the run gives
+    the uninterrupted one's points (a kill used to lose the whole running point)."""
+    from shearlab.run import run_test
+
+    reference, _ = finished_run
+    out = tmp_path / "killed-in-a-point"
+    seen = []
+
+    def killed_in_shear_2(label, fraction, status):
+        seen.append(label)
+        if seen.count("shear-2") == 2:
+            raise KeyboardInterrupt("killed")
+
+    with pytest.raises(KeyboardInterrupt):
+        run_test(small_test(), test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
+                 progress=killed_in_shear_2, checkpoint_every_s=0.0)
+    assert {"unload-1", "shear-1", "unload-2"} <= set(seen)  # progress from inside the points
+    with open(out / CHECKPOINT, "rb") as handle:
+        state = pickle.load(handle)
+    assert [r.label for r in state["results"]][-2:] == ["unload-1", "shear-1"]
+    held = state["point_partial"]
+    assert held["key"] == "2" and [r.label for r in held["results"]] == ["unload-2"]
+    assert held["loop"]["label"] == "shear-2"
+    resumed = run_test(small_test(), test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
+                       resume=True)
+    pd.testing.assert_frame_equal(resumed.shear_points.reset_index(drop=True),
+                                  reference.shear_points.reset_index(drop=True))
+    shear_2 = [s for s in resumed.stages if s.label == "shear-2"][0]
+    assert shear_2.steps == [s for s in reference.stages if s.label == "shear-2"][0].steps
+
+
 def test_resume_of_another_test_is_refused(test_material, finished_run):
     _, out = finished_run
     other = YieldLocusTest(sigma_pre_kpa=10.0, sigma_sh_fractions=(0.3, 0.6, 0.8), mode="saved-preshear",
@@ -196,21 +230,20 @@ def test_a_failed_point_costs_no_finished_point(test_material, finished_run, tmp
     from shearlab.tasks import TaskFailure
 
     reference, reference_out = finished_run
-    original = run_module._run_point
+    original = run_module._run_point_here  # the points of a one-process run
     calls = []
     failed = []
 
-    def flaky(payload):
-        _, stages, _, _ = payload
-        calls.append(stages[0][0])
-        if stages[0][0] == "unload-2" and not failed:
+    def flaky(state, key, group, *args):
+        calls.append(group[0][0])
+        if group[0][0] == "unload-2" and not failed:
             failed.append(True)
-            raise SimulationError("a worker died")
-        return original(payload)
+            raise SimulationError("the engine stopped")
+        return original(state, key, group, *args)
 
-    monkeypatch.setattr(run_module, "_run_point", flaky)
+    monkeypatch.setattr(run_module, "_run_point_here", flaky)
     out = checkpoint_through_preshear(reference_out, tmp_path / "flaky")
-    with pytest.raises(TaskFailure, match="a worker died"):
+    with pytest.raises(TaskFailure, match="the engine stopped"):
         small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3, resume=True)
     with open(out / CHECKPOINT, "rb") as handle:
         state = pickle.load(handle)

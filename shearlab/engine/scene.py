@@ -46,9 +46,11 @@ from shearlab.engine.step import (
     N_LEDGER,
     N_SCALAR_COLUMNS,
     N_WALL_COLUMNS,
+    PLANE,
     REBUILD,
     TRIANGLE,
     advance_kernel,
+    triangle_distances,
 )
 from shearlab.engine.timestep import DEFAULT_DT_SAFETY, estimate_time_step
 from shearlab.engine.wall_list import always_listed, carry_wall_history, dense_wall_list
@@ -785,9 +787,76 @@ class Scene:
         return pd.DataFrame(data)
 
     # ------------------------------------------------------------------ guards
+    def deepest_contact(self) -> dict | None:
+        """The deepest contact now, as the overlap guard measures it (overlap over the
+        smaller radius), found again in numpy from the neighbour and wall lists: ``ratio``,
+        ``particle`` (index), ``position_m``, and ``against``: ``'particle j'`` (with the
+        group's wall name when j moves with a wall) or ``"wall 'name'"``. None without
+        contacts. Used to say where a run stopped; too slow for every step."""
+        n = self.n
+        if n == 0:
+            return None
+        pos, radius = self.pos[:n], self.radius[:n]
+        best = None
+        count = int(self.start[n])
+        if count:
+            owner = np.repeat(np.arange(n), np.diff(self.start[: n + 1]))
+            other = self.partner[:count]
+            gap = pos[owner] - pos[other]
+            if self._periodic is not None:
+                gap -= self.shift[:count] * self.periodic_length
+            depth = radius[owner] + radius[other] - np.linalg.norm(gap, axis=1)
+            ratio = depth / np.minimum(radius[owner], radius[other])
+            free = (self.kin_group[owner] < 0) | (self.kin_group[other] < 0)  # glued bar spheres overlap by design
+            ratio = np.where(free, ratio, -np.inf)
+            k = int(np.argmax(ratio))
+            if ratio[k] > 0.0:
+                i, j = int(owner[k]), int(other[k])
+                if self.kin_group[i] >= 0:
+                    i, j = j, i  # name the free particle first
+                best = (float(ratio[k]), i, self._particle_name(j))
+        for w, wall in enumerate(self.walls):
+            depth = self._wall_overlaps(w, pos, radius)
+            ratio = np.where(self.kin_group < 0, depth / radius, -np.inf)
+            i = int(np.argmax(ratio))
+            if ratio[i] > 0.0 and (best is None or ratio[i] > best[0]):
+                best = (float(ratio[i]), i, f"wall {wall.name!r}")
+        if best is None:
+            return None
+        ratio, i, against = best
+        return {"ratio": ratio, "particle": int(self._ids[i]), "position_m": pos[i].copy(),
+                "radius_m": float(radius[i]), "against": against}
+
+    def _particle_name(self, j: int) -> str:
+        """A particle by the caller's index (``positions`` order), with the wall it moves with."""
+        g = int(self.kin_group[j])
+        return f"particle {int(self._ids[j])}" + (f" (moving with wall {self.walls[g].name!r})" if g >= 0 else "")
+
+    def _wall_overlaps(self, w: int, pos: np.ndarray, radius: np.ndarray) -> np.ndarray:
+        """Overlap of every particle with wall ``w`` (negative: apart)."""
+        kind, origin, normal = self.wall_kind[w], self.wall_origin[w], self.wall_normal[w]
+        rel = pos - origin
+        if kind == PLANE:
+            return radius - rel @ normal
+        if kind == TRIANGLE:
+            a = origin
+            return radius - triangle_distances(pos, a, a + self.wall_edges[w, 0], a + self.wall_edges[w, 1])
+        axial = rel - np.outer(rel @ normal, normal)
+        rr = np.linalg.norm(axial, axis=1)
+        if kind == CYLINDER_INSIDE:
+            return rr + radius - self.wall_radius[w]
+        return self.wall_radius[w] + radius - rr
+
     def _overlap_message(self, ratio: float) -> str:
+        where = ""
+        deepest = self.deepest_contact()
+        if deepest is not None:
+            x, y, z = 1e3 * deepest["position_m"]
+            where = (f"; deepest now: particle {deepest['particle']} (r {1e3 * deepest['radius_m']:.3g} mm "
+                     f"at x {x:.1f}, y {y:.1f}, z {z:.1f} mm) against {deepest['against']}, "
+                     f"{100 * deepest['ratio']:.1f} %")
         return (f"overlap of {100 * ratio:.1f} % of a particle radius at t = {self.time:.6g} s "
-                f"(guard: {100 * self.max_overlap_ratio:.0f} %): the contacts are too soft for "
+                f"(guard: {100 * self.max_overlap_ratio:.0f} %{where}): the contacts are too soft for "
                 f"the load, or particles were placed overlapping. Fix: raise the stiffness "
                 f"(less stiffness scaling), lower the load or the wall speed, or insert the "
                 f"particles without overlap.")

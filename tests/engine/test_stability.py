@@ -76,8 +76,33 @@ def test_user_dt_above_limit_blows_up_without_the_check():
 def test_deep_overlap_stops_with_the_guard_message():
     law = ContactLaw("linear", kn=1e2)  # far too soft for the weight of the column
     scene = settling_column(law, n=10, dt=1e-5)
-    with pytest.raises(SimulationError, match=r"overlap of .* % of a particle radius.*Fix: raise the stiffness"):
+    with pytest.raises(SimulationError, match=r"overlap of .* % of a particle radius.*deepest now: particle \d+ "
+                       r"\(r .* mm at x .* mm\) against (particle \d+|wall 'floor').*Fix: raise the stiffness"):
         scene.advance(200000, sample_every=1000)
+
+
+def test_deepest_contact_names_the_particle_and_what_it_presses_against():
+    """Where a run stopped: the deepest pair or wall contact, by hand-placed overlaps
+    (20 % between two spheres; then one sphere 30 % into the floor), in the caller's numbering."""
+    law = ContactLaw("linear", kn=1e5)
+    floor = [plane((0, 0, 0), (0, 0, 1), name="floor")]
+
+    def scene_with(z_third):
+        pos = np.array([[8 * R, 0.0, z_third], [0.0, 0.0, 5 * R], [1.8 * R, 0.0, 5 * R]])
+        return Scene(np.full(3, R), pos, density=RHO, law=law, walls=floor)
+
+    deepest = scene_with(2 * R).deepest_contact()
+    assert deepest["ratio"] == pytest.approx(0.2, rel=1e-9)
+    assert {deepest["particle"], int(deepest["against"].split()[-1])} == {1, 2}
+    scene = scene_with(0.7 * R)
+    deepest = scene.deepest_contact()
+    assert deepest["ratio"] == pytest.approx(0.3, rel=1e-9) and deepest["against"] == "wall 'floor'"
+    assert deepest["particle"] == 0 and deepest["position_m"][2] == pytest.approx(0.7 * R)
+    message = scene._overlap_message(0.3)
+    assert f"deepest now: particle 0 (r {1e3 * R:.3g} mm at x {8e3 * R:.1f}, y 0.0, z {0.7e3 * R:.1f} mm) " \
+        "against wall 'floor', 30.0 %" in message
+    apart = Scene(np.full(2, R), np.array([[0.0, 0.0, 2 * R], [3 * R, 0.0, 2 * R]]), density=RHO, law=law, walls=floor)
+    assert apart.deepest_contact() is None
 
 
 def test_nan_stops_with_a_message():

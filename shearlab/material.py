@@ -84,7 +84,7 @@ from typing import Any
 import numpy as np
 from scipy.stats import truncnorm
 
-from shearlab.engine.laws import FRICTION_LOADS, ContactLaw
+from shearlab.engine.laws import FRICTION_LOAD_RULES, FRICTION_LOADS, ContactLaw
 from shearlab.engine.timestep import DEFAULT_DT_SAFETY, TimeStepEstimate, estimate_time_step, rayleigh_time
 from shearlab.errors import InputError
 from shearlab.yamlio import read_yaml
@@ -1028,13 +1028,6 @@ def _unit_suffix(key: str) -> str:
         if key.endswith(suffix):
             return suffix
     return ""
-
-
-FRICTION_LOAD_RULES = {
-    "elastic": "N = max(0, f_hys + k_adh delta^n) (Luding)",
-    "hysteretic": "N = max(0, f_hys) (the seed's eq. 6)",
-    "total": "N = |fn|, damping included (LIGGGHTS, Yade)",
-}
 
 
 def _card_dict(material: Material) -> dict:

@@ -340,25 +340,29 @@ def _run_point_here(state, key, group, fidelity, out, progress, save_partial) ->
     state or from the point's own checkpoint (``state['point_partial']``: the point's model,
     its finished stages and the running stage's loop state, saved with the run's checkpoint)."""
     held = state.get("point_partial")
-    if held is not None and held["key"] == key:
+    held = held if held is not None and held["key"] == key else None  # this point's own checkpoint
+    if held is not None:
         model, results = held["model"], list(held["results"])
     else:
         model, results = pickle.loads(state["saved_preshear"]), []
     model.scene.threads = state["model"].scene.threads
 
-    def save_point(loop: dict | None) -> None:
+    def hold(loop: dict | None) -> None:
         state["point_partial"] = {"key": key, "model": model, "results": list(results), "loop": loop}
+
+    def save_point(loop: dict | None) -> None:
+        hold(loop)
         if save_partial is not None:
             save_partial()
 
     for label, stage in group:
         if label in {r.label for r in results}:
             continue
-        loop = held["loop"] if held is not None and held["key"] == key else None
+        loop = held["loop"] if held is not None else None
         partial = loop if loop and loop.get("label") == label else None
         results.append(_timed_stage(model, label, stage, fidelity, progress, partial, save_point))
         if len(results) < len(group):  # a finished unload is kept even if the shear is killed
-            state["point_partial"] = {"key": key, "model": model, "results": list(results), "loop": None}
+            hold(None)
             _save(out, state)
     state["point_partial"] = None
     for r in results:

@@ -79,11 +79,16 @@ N_SLOTS = 18
 
 NORMAL_LAWS = ("linear", "hertz", "mepa")
 
-# codes of the FRICTION_LOAD slot (``ContactLaw.friction_load``)
-LOAD_ELASTIC = 0.0  # N = max(0, f_hys + k_adh δ^n): choice 5, Luding's f + k_c δ
-LOAD_TOTAL = 1.0  # N = |fn| with damping and tension: LIGGGHTS and Yade
-LOAD_HYSTERETIC = 2.0  # N = max(0, f_hys): the seed's eq. (6), f_t <= μs f_hys
+# codes of the FRICTION_LOAD slot (``ContactLaw.friction_load``), and their rules in words
+LOAD_ELASTIC = 0.0
+LOAD_TOTAL = 1.0
+LOAD_HYSTERETIC = 2.0
 FRICTION_LOADS = {"elastic": LOAD_ELASTIC, "total": LOAD_TOTAL, "hysteretic": LOAD_HYSTERETIC}
+FRICTION_LOAD_RULES = {
+    "elastic": "N = max(0, f_hys + k_adh delta^n) (Luding)",  # choice 5
+    "total": "N = |fn|, damping included (LIGGGHTS, Yade)",
+    "hysteretic": "N = max(0, f_hys) (the seed's eq. 6)",  # f_t <= μs f_hys
+}
 
 
 # ---- kernels -----------------------------------------------------------------------------

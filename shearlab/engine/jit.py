@@ -16,7 +16,9 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 
 def _use_versioned_cache() -> None:
@@ -62,3 +64,21 @@ def kernel(*args, parallel: bool = False, inline: str = "never"):
     if args and callable(args[0]):
         return njit(**options)(args[0])
     return njit(**options)
+
+
+@intrinsic
+def fetch_add(typingctx, counters, index, value):
+    """``counters[index] += value`` as one atomic operation; returns the old value.
+
+    The engine's dynamic schedule: each thread of a parallel loop takes the next chunk
+    of work from a shared counter until none is left, so a thread that is slowed down (a
+    shared host's other tenants, a heavier part of the bed) takes fewer chunks instead of
+    holding the others at the loop's end. Numba's ``prange`` splits statically on the
+    OpenMP layer (``numba.set_parallel_chunksize`` did not change that here, measured)."""
+    def codegen(context, builder, signature, args):
+        array_type = signature.args[0]
+        array = context.make_array(array_type)(context, builder, args[0])
+        pointer = cgutils.get_item_pointer(context, builder, array_type, array, [args[1]])
+        return builder.atomic_rmw("add", pointer, args[2], "monotonic")
+
+    return types.int64(types.int64[::1], types.intp, types.int64), codegen

@@ -49,6 +49,9 @@ from shearlab.engine.step import (
     PLANE,
     REBUILD,
     TRIANGLE,
+    WINDOW_HI,
+    WINDOW_LO,
+    WINDOW_OFFSET,
     advance_kernel,
     triangle_distances,
 )
@@ -59,6 +62,10 @@ from shearlab.errors import InputError, SimulationError
 
 _WALL_COLUMNS = ("fx_n", "fy_n", "fz_n", "torque_nm", "x_m", "y_m", "z_m", "angle_rad")
 # sample columns of a ledger scene, after the four the kernel always records
+# chunks of work per thread when a scene runs on more than one: the threads take them in turn,
+# so one slowed down (another tenant on a shared host, a denser part of the bed) takes fewer;
+# more chunks balance finer, but each reaches past its own particles into the next
+CHUNKS_PER_THREAD = 8
 LEDGER_COLUMNS = ("wall_work_j", "gravity_work_j", "elastic_energy_j", "damping_j", "friction_j",
                   "plastic_j", "stiffening_j")
 
@@ -606,15 +613,37 @@ class Scene:
 
     # ------------------------------------------------------------------ neighbour list
     def _chunk_bounds(self) -> np.ndarray:
-        """Particle ranges of the threads' chunks, balanced on particles plus pairs."""
+        """Particle ranges of the chunks, balanced on particles plus pairs.
+
+        One chunk on one thread; ``CHUNKS_PER_THREAD`` per thread otherwise, taken by the
+        threads in turn (``jit.fetch_add``), so that a thread slowed down takes fewer."""
         n = self.n
-        chunks = max(1, self.threads)
+        chunks = 1 if self.threads <= 1 else CHUNKS_PER_THREAD * self.threads
         cost = np.arange(n + 1, dtype=float) + 2.0 * self.start
         targets = np.linspace(0.0, cost[-1], chunks + 1)
         bounds = np.searchsorted(cost, targets).astype(np.int64)
         bounds[0] = 0
         bounds[-1] = n
         return np.maximum.accumulate(bounds)
+
+    def _chunk_windows(self) -> np.ndarray:
+        """Each chunk's window of the force buffer: (first particle, one past the last
+        particle its pairs reach, first row). A pair is visited from its lower-numbered
+        particle and the list is in cell order, so a chunk's pairs reach only a little
+        past its own particles: the buffer is about N rows, not one N-row buffer per
+        chunk, and the per-particle pass sums only the windows that hold its particle.
+        Windows are two rows (96 B) apart, so no two chunks write one cache line."""
+        bounds = self.chunk_bounds
+        chunks = bounds.size - 1
+        window = np.zeros((chunks, 3), dtype=np.int64)
+        offset = 0
+        for c in range(chunks):
+            lo, hi = int(bounds[c]), int(bounds[c + 1])
+            first, last = int(self.start[lo]), int(self.start[hi])
+            reach = max(hi, int(self.partner[first:last].max()) + 1) if last > first else hi
+            window[c] = (lo, reach, offset)
+            offset += reach - lo + 2
+        return window
 
     def _rebuild(self) -> None:
         """Wrap periodic positions, sort by cell, rebuild the list, carry the history over."""
@@ -678,11 +707,20 @@ class Scene:
         self.n_pairs = int(count)
         self.pos_ref = self.pos.copy()
         self.chunk_bounds = self._chunk_bounds()
+        self.chunk_window = self._chunk_windows()
         chunks = self.chunk_bounds.size - 1
-        if getattr(self, "force_buffer", None) is None or self.force_buffer.shape[:2] != (chunks, n):
-            self.force_buffer = np.zeros((chunks, n, 6))
+        rows = int(self.chunk_window[-1, WINDOW_OFFSET] + self.chunk_window[-1, WINDOW_HI]
+                   - self.chunk_window[-1, WINDOW_LO])
+        # the buffer is all zeros between steps (the per-particle pass clears what it sums)
+        buffer = getattr(self, "force_buffer", None)
+        if buffer is None or buffer.ndim != 2 or buffer.shape[0] < rows:
+            self.force_buffer = np.zeros((rows + rows // 8 + 16, 6))
+        if getattr(self, "chunk_stats", None) is None or self.chunk_stats.shape[0] != chunks \
+                or self.wall_acc.shape[:2] != (chunks, nw):
             self.chunk_stats = np.zeros((chunks, N_CHUNK_STATS))
             self.wall_acc = np.zeros((chunks, nw, 4))
+        # the two loops' chunk counters, a cache line apart
+        self.chunk_counter = np.zeros(16, dtype=np.int64)
         most = int(np.diff(self.start).max()) if n else 0
         if getattr(self, "scratch", None) is None or self.scratch.shape[:2] != (chunks, most + 128):
             # per thread: one particle's partners; padded so threads never share a cache page
@@ -731,7 +769,8 @@ class Scene:
         try:
             done = 0
             while done < n_steps:
-                if self.chunk_bounds.size - 1 != self.threads:
+                if getattr(self, "chunk_window", None) is None or self.chunk_bounds.size - 1 != (
+                        1 if self.threads <= 1 else CHUNKS_PER_THREAD * self.threads):
                     self._rebuild()
                 steps, status, value = advance_kernel(
                     self.pos, self.vel, self.omega, self.force, self.torque, self.radius,
@@ -746,7 +785,9 @@ class Scene:
                     self.params, self.gravity, self.dt,
                     self.periodic_length, (0.5 * self.skin) ** 2, self.max_overlap_ratio,
                     self.speed_limit**2,
-                    self.chunk_bounds, self.force_buffer, self.chunk_stats, self.wall_acc,
+                    self.chunk_bounds, self.chunk_window, self.chunk_counter,
+                    min(self.threads, self.chunk_bounds.size - 1), self.force_buffer,
+                    self.chunk_stats, self.wall_acc,
                     self.scratch, self.scratch_index,
                     n_steps - done, sample_every, done, sample_wall, sample_scalar,
                     interval_acc, self._kick_first, self.energy,

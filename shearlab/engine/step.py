@@ -4,9 +4,13 @@ One step (leapfrog, equivalent to velocity Verlet; positions at whole steps, vel
 half steps):
 
 1. pair forces at ``x(t)`` with the half-step velocities, each chunk of particles writing
-   into its own force buffer (race-free; the buffers are summed in a fixed order, so a run
-   depends on the thread count only through round-off);
-2. per particle: sum the buffers, add wall contacts and gravity, kick ``v += F/m dt``,
+   into its own window of the force buffer (race-free; the windows are summed in a fixed
+   order, so a run depends on the thread count only through round-off). The threads take
+   the chunks in turn from a shared counter (``jit.fetch_add``): a dynamic schedule, so a
+   thread slowed down by the host or by a denser part of the bed takes fewer chunks, while
+   the result does not depend on which thread took which chunk;
+2. per particle (the same chunks, taken in turn again): sum the windows that hold the
+   particle, add wall contacts and gravity, kick ``v += F/m dt``,
    drift ``x += v dt``; kinematic particles (bars, roughness) follow their wall rigidly;
 3. walls move with their prescribed or servo velocity (the servo acts on the wall force of
    the previous step).
@@ -29,7 +33,7 @@ import math
 import numpy as np
 from numba import prange
 
-from shearlab.engine.jit import kernel
+from shearlab.engine.jit import fetch_add, kernel
 
 from shearlab.engine.laws import (contact_energy, contact_response, contact_response_inline, load_history,
                                   param_tuple, store_history)
@@ -67,6 +71,9 @@ N_LEDGER = 6
 (C_MAX_RATIO, C_CONTACTS, C_MAX_DISP, C_MAX_SPEED, C_KINETIC, C_ELASTIC, C_DAMPING, C_FRICTION,
  C_PLASTIC, C_GRAVITY, C_STIFFENING) = range(11)
 N_CHUNK_STATS = 11
+# columns of a chunk's force-buffer window: its first particle, one past the last particle its
+# pairs reach, the window's first row in the buffer
+WINDOW_LO, WINDOW_HI, WINDOW_OFFSET = range(3)
 
 # wall servo columns: active (0/1), target compressive force (N), gain (m/s/N), max speed
 # (m/s), integral time (s; 0 = proportional only), integral of the force error (N s),
@@ -144,13 +151,14 @@ def triangle_distances(pos, a, b, c):
 
 @kernel
 def pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start, partner, shift,
-               hist, in_contact, params, dt, periodic_length, chunk_bounds, force_buffer,
+               hist, in_contact, params, dt, periodic_length, chunk_bounds, chunk_window, force_buffer,
                chunk_stats, scratch, scratch_index,
                hertz, mepa, adhesive, tangential, rolling, periodic, ledger):
     """Pair forces of chunk ``c``'s particles (step 1 of :func:`advance_kernel`).
 
     Each pair is visited once, from its lower-numbered particle; the force on the partner
-    goes into this chunk's own ``force_buffer[c]`` (race-free). A function of its own,
+    goes into this chunk's own window of ``force_buffer`` (rows ``chunk_window[c]``; only
+    chunk ``c`` writes them: race-free). A function of its own,
     outside the parallel loop, so that the contact law can be inlined into it:
     ``contact_response_inline`` (Numba cannot inline into a ``prange`` body). Called once
     per chunk and step, the call costs nothing; the inlined law saves passing its parameter
@@ -165,6 +173,7 @@ def pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start,
     e_plastic = 0.0
     e_stiffening = 0.0
     p_bulk = param_tuple(params, 0)
+    row0 = chunk_window[c, WINDOW_OFFSET] - chunk_window[c, WINDOW_LO]  # buffer row of particle 0
     for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -262,18 +271,18 @@ def pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start,
             tix += ax
             tiy += ay
             tiz += az
-            force_buffer[c, j, 0] -= fx
-            force_buffer[c, j, 1] -= fy
-            force_buffer[c, j, 2] -= fz
-            force_buffer[c, j, 3] += bx
-            force_buffer[c, j, 4] += by
-            force_buffer[c, j, 5] += bz
-        force_buffer[c, i, 0] += fix
-        force_buffer[c, i, 1] += fiy
-        force_buffer[c, i, 2] += fiz
-        force_buffer[c, i, 3] += tix
-        force_buffer[c, i, 4] += tiy
-        force_buffer[c, i, 5] += tiz
+            force_buffer[row0 + j, 0] -= fx
+            force_buffer[row0 + j, 1] -= fy
+            force_buffer[row0 + j, 2] -= fz
+            force_buffer[row0 + j, 3] += bx
+            force_buffer[row0 + j, 4] += by
+            force_buffer[row0 + j, 5] += bz
+        force_buffer[row0 + i, 0] += fix
+        force_buffer[row0 + i, 1] += fiy
+        force_buffer[row0 + i, 2] += fiz
+        force_buffer[row0 + i, 3] += tix
+        force_buffer[row0 + i, 4] += tiy
+        force_buffer[row0 + i, 5] += tiz
     chunk_stats[c, C_MAX_RATIO] = max_ratio
     chunk_stats[c, C_CONTACTS] = contacts
     if ledger is not None:
@@ -298,7 +307,7 @@ def advance_kernel(
     params, gravity, dt, periodic_length, half_skin_sq, max_overlap_ratio,
     max_speed_sq,
     # work arrays
-    chunk_bounds, force_buffer, chunk_stats, wall_acc, scratch, scratch_index,
+    chunk_bounds, chunk_window, chunk_counter, workers, force_buffer, chunk_stats, wall_acc, scratch, scratch_index,
     # sampling
     n_steps, sample_every, step_in_call, sample_wall, sample_scalar, interval_acc,
     kick_first, energy,
@@ -314,11 +323,16 @@ def advance_kernel(
         if step == 0 and kick_first != 1.0:
             kick = dt * kick_first
         # ---- 1. pair forces ---------------------------------------------------------
-        for c in prange(n_chunks):
-            pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start, partner,
-                       shift, hist, in_contact, params, dt, periodic_length, chunk_bounds,
-                       force_buffer, chunk_stats, scratch, scratch_index,
-                       hertz, mepa, adhesive, tangential, rolling, periodic, ledger)
+        chunk_counter[0] = 0
+        for _worker in prange(workers):
+            while True:
+                c = fetch_add(chunk_counter, 0, 1)
+                if c >= n_chunks:
+                    break
+                pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start, partner,
+                           shift, hist, in_contact, params, dt, periodic_length, chunk_bounds,
+                           chunk_window, force_buffer, chunk_stats, scratch, scratch_index,
+                           hertz, mepa, adhesive, tangential, rolling, periodic, ledger)
 
         # new wall states (used by the kinematic particles' positions at t + dt)
         # servo velocity from the previous step's measured force
@@ -349,329 +363,336 @@ def advance_kernel(
                 wall_vel[w, 2] = v * nzw
 
         # ---- 2. per particle: walls, gravity, kick, drift ------------------------------
-        for c in prange(n_chunks):
-            max_ratio = chunk_stats[c, C_MAX_RATIO]
-            contacts = chunk_stats[c, C_CONTACTS]
-            max_disp_sq = 0.0
-            max_v_sq = 0.0
-            kinetic = 0.0
-            # the wall contacts' ledger terms, added to the pair loop's at the end
-            e_elastic = 0.0
-            e_damping = 0.0
-            e_friction = 0.0
-            e_plastic = 0.0
-            e_gravity = 0.0
-            e_stiffening = 0.0
-            for w in range(n_walls):
-                for q in range(4):
-                    wall_acc[c, w, q] = 0.0
-            for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
-                fx = 0.0
-                fy = 0.0
-                fz = 0.0
-                tx = 0.0
-                ty = 0.0
-                tz = 0.0
-                for b in range(n_chunks):
-                    fx += force_buffer[b, i, 0]
-                    fy += force_buffer[b, i, 1]
-                    fz += force_buffer[b, i, 2]
-                    tx += force_buffer[b, i, 3]
-                    ty += force_buffer[b, i, 4]
-                    tz += force_buffer[b, i, 5]
-                    for q in range(6):
-                        force_buffer[b, i, q] = 0.0
-                g = kin_group[i]
-                if g >= 0:
-                    # kinematic particle: its contact force acts on wall g
-                    ox = wall_origin[g, 0]
-                    oy = wall_origin[g, 1]
-                    oz = wall_origin[g, 2]
-                    rx = pos[i, 0] - ox
-                    ry = pos[i, 1] - oy
-                    rz = pos[i, 2] - oz
-                    ax = wall_axis[g, 0]
-                    ay = wall_axis[g, 1]
-                    az = wall_axis[g, 2]
-                    wall_acc[c, g, 0] += fx
-                    wall_acc[c, g, 1] += fy
-                    wall_acc[c, g, 2] += fz
-                    wall_acc[c, g, 3] += (ax * (ry * fz - rz * fy) + ay * (rz * fx - rx * fz)
-                                          + az * (rx * fy - ry * fx) + ax * tx + ay * ty + az * tz)
+        chunk_counter[8] = 0
+        for _worker in prange(workers):
+            while True:
+                c = fetch_add(chunk_counter, 8, 1)
+                if c >= n_chunks:
+                    break
+                max_ratio = chunk_stats[c, C_MAX_RATIO]
+                contacts = chunk_stats[c, C_CONTACTS]
+                max_disp_sq = 0.0
+                max_v_sq = 0.0
+                kinetic = 0.0
+                # the wall contacts' ledger terms, added to the pair loop's at the end
+                e_elastic = 0.0
+                e_damping = 0.0
+                e_friction = 0.0
+                e_plastic = 0.0
+                e_gravity = 0.0
+                e_stiffening = 0.0
+                for w in range(n_walls):
+                    for q in range(4):
+                        wall_acc[c, w, q] = 0.0
+                for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
+                    fx = 0.0
+                    fy = 0.0
+                    fz = 0.0
+                    tx = 0.0
+                    ty = 0.0
+                    tz = 0.0
+                    for b in range(c + 1):  # the chunks whose pairs can reach particle i
+                        if i < chunk_window[b, WINDOW_HI]:
+                            row = chunk_window[b, WINDOW_OFFSET] + i - chunk_window[b, WINDOW_LO]
+                            fx += force_buffer[row, 0]
+                            fy += force_buffer[row, 1]
+                            fz += force_buffer[row, 2]
+                            tx += force_buffer[row, 3]
+                            ty += force_buffer[row, 4]
+                            tz += force_buffer[row, 5]
+                            for q in range(6):
+                                force_buffer[row, q] = 0.0
+                    g = kin_group[i]
+                    if g >= 0:
+                        # kinematic particle: its contact force acts on wall g
+                        ox = wall_origin[g, 0]
+                        oy = wall_origin[g, 1]
+                        oz = wall_origin[g, 2]
+                        rx = pos[i, 0] - ox
+                        ry = pos[i, 1] - oy
+                        rz = pos[i, 2] - oz
+                        ax = wall_axis[g, 0]
+                        ay = wall_axis[g, 1]
+                        az = wall_axis[g, 2]
+                        wall_acc[c, g, 0] += fx
+                        wall_acc[c, g, 1] += fy
+                        wall_acc[c, g, 2] += fz
+                        wall_acc[c, g, 3] += (ax * (ry * fz - rz * fy) + ay * (rz * fx - rx * fz)
+                                              + az * (rx * fy - ry * fx) + ax * tx + ay * ty + az * tz)
+                        force[i, 0] = fx
+                        force[i, 1] = fy
+                        force[i, 2] = fz
+                        torque[i, 0] = tx
+                        torque[i, 1] = ty
+                        torque[i, 2] = tz
+                        # rigid motion to t + dt
+                        ang = wall_angle[g] + wall_omega[g] * dt
+                        px, py, pz = _rotate(ax, ay, az, math.cos(ang), math.sin(ang),
+                                             body_ref[i, 0], body_ref[i, 1], body_ref[i, 2])
+                        nox = ox + wall_vel[g, 0] * dt
+                        noy = oy + wall_vel[g, 1] * dt
+                        noz = oz + wall_vel[g, 2] * dt
+                        pos[i, 0] = nox + px
+                        pos[i, 1] = noy + py
+                        pos[i, 2] = noz + pz
+                        om = wall_omega[g]
+                        omega[i, 0] = om * ax
+                        omega[i, 1] = om * ay
+                        omega[i, 2] = om * az
+                        vel[i, 0] = wall_vel[g, 0] + om * (ay * pz - az * py)
+                        vel[i, 1] = wall_vel[g, 1] + om * (az * px - ax * pz)
+                        vel[i, 2] = wall_vel[g, 2] + om * (ax * py - ay * px)
+                        ddx = pos[i, 0] - pos_ref[i, 0]
+                        ddy = pos[i, 1] - pos_ref[i, 1]
+                        ddz = pos[i, 2] - pos_ref[i, 2]
+                        dsq = ddx * ddx + ddy * ddy + ddz * ddz
+                        if dsq > max_disp_sq:
+                            max_disp_sq = dsq
+                        continue
+                    ri = radius[i]
+                    imi = inv_mass[i]
+                    xi = pos[i, 0]
+                    yi = pos[i, 1]
+                    zi = pos[i, 2]
+                    face_groups = 0  # bit g: the particle touches a face of triangle group g
+                    n_points = 0  # edge and vertex contacts counted so far (in scratch[c])
+                    # a contact passing from one triangle of a group to the next this step (a
+                    # seam of a plate or mesh) keeps its history: the triangle contacts that
+                    # ended and began, counted, the first ended one's history kept until the end
+                    ended_slot = -1
+                    ended_group = -1
+                    n_ended = 0
+                    started_slot = -1
+                    started_group = -1
+                    n_started = 0
+                    if triangles is not None:
+                        for kw in range(wall_start[i], wall_start[i + 1]):
+                            w = wall_partner[kw]
+                            if wall_kind[w] == TRIANGLE:
+                                rx = xi - wall_origin[w, 0]
+                                ry = yi - wall_origin[w, 1]
+                                rz = zi - wall_origin[w, 2]
+                                if abs(rx * wall_normal[w, 0] + ry * wall_normal[w, 1] + rz * wall_normal[w, 2]) >= ri:
+                                    continue  # farther from its plane than a radius: no contact
+                                qx, qy, qz, where = closest_on_triangle(
+                                    rx, ry, rz, wall_edges[w, 0, 0], wall_edges[w, 0, 1], wall_edges[w, 0, 2],
+                                    wall_edges[w, 1, 0], wall_edges[w, 1, 1], wall_edges[w, 1, 2])
+                                if where == ON_FACE:
+                                    d2w = (rx - qx) ** 2 + (ry - qy) ** 2 + (rz - qz) ** 2
+                                    if d2w < ri * ri:
+                                        face_groups |= 1 << wall_group[w]
+                    for kw in range(wall_start[i], wall_start[i + 1]):  # this particle's walls (wall_list)
+                        w = wall_partner[kw]
+                        kind = wall_kind[w]
+                        ox = wall_origin[w, 0]
+                        oy = wall_origin[w, 1]
+                        oz = wall_origin[w, 2]
+                        rx = xi - ox
+                        ry = yi - oy
+                        rz = zi - oz
+                        ex = wall_normal[w, 0]
+                        ey = wall_normal[w, 1]
+                        ez = wall_normal[w, 2]
+                        delta = -1.0
+                        nx = 0.0
+                        ny = 0.0
+                        nz = 0.0
+                        if kind == PLANE:
+                            dist = rx * ex + ry * ey + rz * ez
+                            delta = ri - dist
+                            nx = ex
+                            ny = ey
+                            nz = ez
+                        elif triangles is not None and kind == TRIANGLE and abs(rx * ex + ry * ey + rz * ez) < ri:
+                            qx, qy, qz, where = closest_on_triangle(
+                                rx, ry, rz, wall_edges[w, 0, 0], wall_edges[w, 0, 1], wall_edges[w, 0, 2],
+                                wall_edges[w, 1, 0], wall_edges[w, 1, 1], wall_edges[w, 1, 2])
+                            gx = rx - qx
+                            gy = ry - qy
+                            gz = rz - qz
+                            dist = math.sqrt(gx * gx + gy * gy + gz * gz)
+                            if 0.0 < dist < ri:
+                                count = True
+                                if where != ON_FACE:
+                                    group = wall_group[w]
+                                    if (face_groups >> group) & 1:
+                                        count = False  # a face of this group carries the contact
+                                    else:
+                                        # the same edge or vertex seen from another triangle?
+                                        px_ = ox + qx
+                                        py_ = oy + qy
+                                        pz_ = oz + qz
+                                        tol = 1e-6 * ri
+                                        for a in range(n_points):
+                                            if (scratch[c, a, 3] == group and abs(scratch[c, a, 0] - px_) < tol
+                                                    and abs(scratch[c, a, 1] - py_) < tol
+                                                    and abs(scratch[c, a, 2] - pz_) < tol):
+                                                count = False
+                                                break
+                                        if count and n_points < scratch.shape[1]:
+                                            scratch[c, n_points, 0] = px_
+                                            scratch[c, n_points, 1] = py_
+                                            scratch[c, n_points, 2] = pz_
+                                            scratch[c, n_points, 3] = group
+                                            n_points += 1
+                                if count:
+                                    delta = ri - dist
+                                    nx = gx / dist
+                                    ny = gy / dist
+                                    nz = gz / dist
+                        elif cylinders is not None:
+                            t = rx * ex + ry * ey + rz * ez
+                            qx = rx - t * ex
+                            qy = ry - t * ey
+                            qz = rz - t * ez
+                            rr = math.sqrt(qx * qx + qy * qy + qz * qz)
+                            if rr > 0.0:
+                                if kind == CYLINDER_INSIDE:
+                                    delta = rr + ri - wall_radius[w]
+                                    nx = -qx / rr
+                                    ny = -qy / rr
+                                    nz = -qz / rr
+                                else:
+                                    delta = wall_radius[w] + ri - rr
+                                    nx = qx / rr
+                                    ny = qy / rr
+                                    nz = qz / rr
+                        if delta <= 0.0:
+                            if wall_in_contact[kw]:
+                                wall_in_contact[kw] = 0
+                                if triangles is not None and kind == TRIANGLE:
+                                    n_ended += 1
+                                    if ended_slot < 0:  # cleared below, or handed to its successor
+                                        ended_slot = kw
+                                        ended_group = wall_group[w]
+                                        continue
+                                for h in range(wall_hist.shape[1]):
+                                    wall_hist[kw, h] = 0.0
+                            continue
+                        if triangles is not None and kind == TRIANGLE and not wall_in_contact[kw]:
+                            n_started += 1
+                            started_slot = kw
+                            started_group = wall_group[w]
+                        wall_in_contact[kw] = 1
+                        contacts += 1
+                        ratio = delta / ri
+                        if ratio > max_ratio:
+                            max_ratio = ratio
+                        lever = ri - delta
+                        # wall surface velocity at the contact point p = x - lever n
+                        pxw = rx - lever * nx
+                        pyw = ry - lever * ny
+                        pzw = rz - lever * nz
+                        om = wall_omega[w]
+                        ax = wall_axis[w, 0]
+                        ay = wall_axis[w, 1]
+                        az = wall_axis[w, 2]
+                        svx = wall_vel[w, 0] + om * (ay * pzw - az * pyw)
+                        svy = wall_vel[w, 1] + om * (az * pxw - ax * pzw)
+                        svz = wall_vel[w, 2] + om * (ax * pyw - ay * pxw)
+                        if surfaces is not None:  # conveyors: the surface moves, the wall stays
+                            svx += wall_surface[w, 0]
+                            svy += wall_surface[w, 1]
+                            svz += wall_surface[w, 2]
+                        h_old = load_history(wall_hist, kw, tangential, rolling, mepa)
+                        pw = param_tuple(params, wall_row[w])
+                        cfx, cfy, cfz, cax, cay, caz, cbx, cby, cbz, fn, h = contact_response(
+                            pw, delta, nx, ny, nz, ri, 1.0 / imi,
+                            inv_rolling[i], lever, 0.0,
+                            vel[i, 0] - svx, vel[i, 1] - svy, vel[i, 2] - svz,
+                            omega[i, 0], omega[i, 1], omega[i, 2], om * ax, om * ay, om * az,
+                            dt, h_old, hertz, mepa, adhesive, tangential, rolling)
+                        store_history(wall_hist, kw, h, tangential, rolling, mepa)
+                        if ledger is not None:
+                            el, dm, fr, pl, st = contact_energy(
+                                pw, delta, nx, ny, nz, ri, 1.0 / imi, inv_rolling[i], lever, 0.0,
+                                vel[i, 0] - svx, vel[i, 1] - svy, vel[i, 2] - svz,
+                                omega[i, 0], omega[i, 1], omega[i, 2], om * ax, om * ay, om * az,
+                                dt, h_old, h, hertz, mepa, adhesive, tangential, rolling)
+                            e_elastic += el
+                            e_damping += dm
+                            e_friction += fr
+                            e_plastic += pl
+                            e_stiffening += st
+                        fx += cfx
+                        fy += cfy
+                        fz += cfz
+                        tx += cax
+                        ty += cay
+                        tz += caz
+                        # reaction on the wall; torque about its axis = -(r x F + T_i)
+                        wall_acc[c, w, 0] -= cfx
+                        wall_acc[c, w, 1] -= cfy
+                        wall_acc[c, w, 2] -= cfz
+                        wall_acc[c, w, 3] -= (ax * (ry * cfz - rz * cfy) + ay * (rz * cfx - rx * cfz)
+                                              + az * (rx * cfy - ry * cfx) + ax * cax + ay * cay
+                                              + az * caz)
+                    if triangles is not None and ended_slot >= 0:
+                        # one contact ended and one began in the same group: the same contact
+                        # across a seam; it goes on with its history from the next step
+                        if n_ended == 1 and n_started == 1 and started_group == ended_group:
+                            for h in range(wall_hist.shape[1]):
+                                wall_hist[started_slot, h] = wall_hist[ended_slot, h]
+                        for h in range(wall_hist.shape[1]):
+                            wall_hist[ended_slot, h] = 0.0
                     force[i, 0] = fx
                     force[i, 1] = fy
                     force[i, 2] = fz
                     torque[i, 0] = tx
                     torque[i, 1] = ty
                     torque[i, 2] = tz
-                    # rigid motion to t + dt
-                    ang = wall_angle[g] + wall_omega[g] * dt
-                    px, py, pz = _rotate(ax, ay, az, math.cos(ang), math.sin(ang),
-                                         body_ref[i, 0], body_ref[i, 1], body_ref[i, 2])
-                    nox = ox + wall_vel[g, 0] * dt
-                    noy = oy + wall_vel[g, 1] * dt
-                    noz = oz + wall_vel[g, 2] * dt
-                    pos[i, 0] = nox + px
-                    pos[i, 1] = noy + py
-                    pos[i, 2] = noz + pz
-                    om = wall_omega[g]
-                    omega[i, 0] = om * ax
-                    omega[i, 1] = om * ay
-                    omega[i, 2] = om * az
-                    vel[i, 0] = wall_vel[g, 0] + om * (ay * pz - az * py)
-                    vel[i, 1] = wall_vel[g, 1] + om * (az * px - ax * pz)
-                    vel[i, 2] = wall_vel[g, 2] + om * (ax * py - ay * px)
-                    ddx = pos[i, 0] - pos_ref[i, 0]
-                    ddy = pos[i, 1] - pos_ref[i, 1]
-                    ddz = pos[i, 2] - pos_ref[i, 2]
-                    dsq = ddx * ddx + ddy * ddy + ddz * ddz
-                    if dsq > max_disp_sq:
-                        max_disp_sq = dsq
-                    continue
-                ri = radius[i]
-                imi = inv_mass[i]
-                xi = pos[i, 0]
-                yi = pos[i, 1]
-                zi = pos[i, 2]
-                face_groups = 0  # bit g: the particle touches a face of triangle group g
-                n_points = 0  # edge and vertex contacts counted so far (in scratch[c])
-                # a contact passing from one triangle of a group to the next this step (a
-                # seam of a plate or mesh) keeps its history: the triangle contacts that
-                # ended and began, counted, the first ended one's history kept until the end
-                ended_slot = -1
-                ended_group = -1
-                n_ended = 0
-                started_slot = -1
-                started_group = -1
-                n_started = 0
-                if triangles is not None:
-                    for kw in range(wall_start[i], wall_start[i + 1]):
-                        w = wall_partner[kw]
-                        if wall_kind[w] == TRIANGLE:
-                            rx = xi - wall_origin[w, 0]
-                            ry = yi - wall_origin[w, 1]
-                            rz = zi - wall_origin[w, 2]
-                            if abs(rx * wall_normal[w, 0] + ry * wall_normal[w, 1] + rz * wall_normal[w, 2]) >= ri:
-                                continue  # farther from its plane than a radius: no contact
-                            qx, qy, qz, where = closest_on_triangle(
-                                rx, ry, rz, wall_edges[w, 0, 0], wall_edges[w, 0, 1], wall_edges[w, 0, 2],
-                                wall_edges[w, 1, 0], wall_edges[w, 1, 1], wall_edges[w, 1, 2])
-                            if where == ON_FACE:
-                                d2w = (rx - qx) ** 2 + (ry - qy) ** 2 + (rz - qz) ** 2
-                                if d2w < ri * ri:
-                                    face_groups |= 1 << wall_group[w]
-                for kw in range(wall_start[i], wall_start[i + 1]):  # this particle's walls (wall_list)
-                    w = wall_partner[kw]
-                    kind = wall_kind[w]
-                    ox = wall_origin[w, 0]
-                    oy = wall_origin[w, 1]
-                    oz = wall_origin[w, 2]
-                    rx = xi - ox
-                    ry = yi - oy
-                    rz = zi - oz
-                    ex = wall_normal[w, 0]
-                    ey = wall_normal[w, 1]
-                    ez = wall_normal[w, 2]
-                    delta = -1.0
-                    nx = 0.0
-                    ny = 0.0
-                    nz = 0.0
-                    if kind == PLANE:
-                        dist = rx * ex + ry * ey + rz * ez
-                        delta = ri - dist
-                        nx = ex
-                        ny = ey
-                        nz = ez
-                    elif triangles is not None and kind == TRIANGLE and abs(rx * ex + ry * ey + rz * ez) < ri:
-                        qx, qy, qz, where = closest_on_triangle(
-                            rx, ry, rz, wall_edges[w, 0, 0], wall_edges[w, 0, 1], wall_edges[w, 0, 2],
-                            wall_edges[w, 1, 0], wall_edges[w, 1, 1], wall_edges[w, 1, 2])
-                        gx = rx - qx
-                        gy = ry - qy
-                        gz = rz - qz
-                        dist = math.sqrt(gx * gx + gy * gy + gz * gz)
-                        if 0.0 < dist < ri:
-                            count = True
-                            if where != ON_FACE:
-                                group = wall_group[w]
-                                if (face_groups >> group) & 1:
-                                    count = False  # a face of this group carries the contact
-                                else:
-                                    # the same edge or vertex seen from another triangle?
-                                    px_ = ox + qx
-                                    py_ = oy + qy
-                                    pz_ = oz + qz
-                                    tol = 1e-6 * ri
-                                    for a in range(n_points):
-                                        if (scratch[c, a, 3] == group and abs(scratch[c, a, 0] - px_) < tol
-                                                and abs(scratch[c, a, 1] - py_) < tol
-                                                and abs(scratch[c, a, 2] - pz_) < tol):
-                                            count = False
-                                            break
-                                    if count and n_points < scratch.shape[1]:
-                                        scratch[c, n_points, 0] = px_
-                                        scratch[c, n_points, 1] = py_
-                                        scratch[c, n_points, 2] = pz_
-                                        scratch[c, n_points, 3] = group
-                                        n_points += 1
-                            if count:
-                                delta = ri - dist
-                                nx = gx / dist
-                                ny = gy / dist
-                                nz = gz / dist
-                    elif cylinders is not None:
-                        t = rx * ex + ry * ey + rz * ez
-                        qx = rx - t * ex
-                        qy = ry - t * ey
-                        qz = rz - t * ez
-                        rr = math.sqrt(qx * qx + qy * qy + qz * qz)
-                        if rr > 0.0:
-                            if kind == CYLINDER_INSIDE:
-                                delta = rr + ri - wall_radius[w]
-                                nx = -qx / rr
-                                ny = -qy / rr
-                                nz = -qz / rr
-                            else:
-                                delta = wall_radius[w] + ri - rr
-                                nx = qx / rr
-                                ny = qy / rr
-                                nz = qz / rr
-                    if delta <= 0.0:
-                        if wall_in_contact[kw]:
-                            wall_in_contact[kw] = 0
-                            if triangles is not None and kind == TRIANGLE:
-                                n_ended += 1
-                                if ended_slot < 0:  # cleared below, or handed to its successor
-                                    ended_slot = kw
-                                    ended_group = wall_group[w]
-                                    continue
-                            for h in range(wall_hist.shape[1]):
-                                wall_hist[kw, h] = 0.0
-                        continue
-                    if triangles is not None and kind == TRIANGLE and not wall_in_contact[kw]:
-                        n_started += 1
-                        started_slot = kw
-                        started_group = wall_group[w]
-                    wall_in_contact[kw] = 1
-                    contacts += 1
-                    ratio = delta / ri
-                    if ratio > max_ratio:
-                        max_ratio = ratio
-                    lever = ri - delta
-                    # wall surface velocity at the contact point p = x - lever n
-                    pxw = rx - lever * nx
-                    pyw = ry - lever * ny
-                    pzw = rz - lever * nz
-                    om = wall_omega[w]
-                    ax = wall_axis[w, 0]
-                    ay = wall_axis[w, 1]
-                    az = wall_axis[w, 2]
-                    svx = wall_vel[w, 0] + om * (ay * pzw - az * pyw)
-                    svy = wall_vel[w, 1] + om * (az * pxw - ax * pzw)
-                    svz = wall_vel[w, 2] + om * (ax * pyw - ay * pxw)
-                    if surfaces is not None:  # conveyors: the surface moves, the wall stays
-                        svx += wall_surface[w, 0]
-                        svy += wall_surface[w, 1]
-                        svz += wall_surface[w, 2]
-                    h_old = load_history(wall_hist, kw, tangential, rolling, mepa)
-                    pw = param_tuple(params, wall_row[w])
-                    cfx, cfy, cfz, cax, cay, caz, cbx, cby, cbz, fn, h = contact_response(
-                        pw, delta, nx, ny, nz, ri, 1.0 / imi,
-                        inv_rolling[i], lever, 0.0,
-                        vel[i, 0] - svx, vel[i, 1] - svy, vel[i, 2] - svz,
-                        omega[i, 0], omega[i, 1], omega[i, 2], om * ax, om * ay, om * az,
-                        dt, h_old, hertz, mepa, adhesive, tangential, rolling)
-                    store_history(wall_hist, kw, h, tangential, rolling, mepa)
+                    iii = inv_inertia[i]
+                    vx = vel[i, 0]
+                    vy = vel[i, 1]
+                    vz = vel[i, 2]
+                    if is_sample:
+                        # synchronous velocity v(t) = v(t - dt/2) + a dt/2 for the energy
+                        hx = vx + 0.5 * dt * (fx * imi + gravity[0])
+                        hy = vy + 0.5 * dt * (fy * imi + gravity[1])
+                        hz = vz + 0.5 * dt * (fz * imi + gravity[2])
+                        wx = omega[i, 0] + 0.5 * dt * tx * iii
+                        wy = omega[i, 1] + 0.5 * dt * ty * iii
+                        wz = omega[i, 2] + 0.5 * dt * tz * iii
+                        kinetic += 0.5 * ((hx * hx + hy * hy + hz * hz) / imi
+                                          + (wx * wx + wy * wy + wz * wz) / iii)
+                    vx += kick * (fx * imi + gravity[0])
+                    vy += kick * (fy * imi + gravity[1])
+                    vz += kick * (fz * imi + gravity[2])
+                    vel[i, 0] = vx
+                    vel[i, 1] = vy
+                    vel[i, 2] = vz
+                    omega[i, 0] += kick * tx * iii
+                    omega[i, 1] += kick * ty * iii
+                    omega[i, 2] += kick * tz * iii
+                    xi += vx * dt
+                    yi += vy * dt
+                    zi += vz * dt
                     if ledger is not None:
-                        el, dm, fr, pl, st = contact_energy(
-                            pw, delta, nx, ny, nz, ri, 1.0 / imi, inv_rolling[i], lever, 0.0,
-                            vel[i, 0] - svx, vel[i, 1] - svy, vel[i, 2] - svz,
-                            omega[i, 0], omega[i, 1], omega[i, 2], om * ax, om * ay, om * az,
-                            dt, h_old, h, hertz, mepa, adhesive, tangential, rolling)
-                        e_elastic += el
-                        e_damping += dm
-                        e_friction += fr
-                        e_plastic += pl
-                        e_stiffening += st
-                    fx += cfx
-                    fy += cfy
-                    fz += cfz
-                    tx += cax
-                    ty += cay
-                    tz += caz
-                    # reaction on the wall; torque about its axis = -(r x F + T_i)
-                    wall_acc[c, w, 0] -= cfx
-                    wall_acc[c, w, 1] -= cfy
-                    wall_acc[c, w, 2] -= cfz
-                    wall_acc[c, w, 3] -= (ax * (ry * cfz - rz * cfy) + ay * (rz * cfx - rx * cfz)
-                                          + az * (rx * cfy - ry * cfx) + ax * cax + ay * cay
-                                          + az * caz)
-                if triangles is not None and ended_slot >= 0:
-                    # one contact ended and one began in the same group: the same contact
-                    # across a seam; it goes on with its history from the next step
-                    if n_ended == 1 and n_started == 1 and started_group == ended_group:
-                        for h in range(wall_hist.shape[1]):
-                            wall_hist[started_slot, h] = wall_hist[ended_slot, h]
-                    for h in range(wall_hist.shape[1]):
-                        wall_hist[ended_slot, h] = 0.0
-                force[i, 0] = fx
-                force[i, 1] = fy
-                force[i, 2] = fz
-                torque[i, 0] = tx
-                torque[i, 1] = ty
-                torque[i, 2] = tz
-                iii = inv_inertia[i]
-                vx = vel[i, 0]
-                vy = vel[i, 1]
-                vz = vel[i, 2]
-                if is_sample:
-                    # synchronous velocity v(t) = v(t - dt/2) + a dt/2 for the energy
-                    hx = vx + 0.5 * dt * (fx * imi + gravity[0])
-                    hy = vy + 0.5 * dt * (fy * imi + gravity[1])
-                    hz = vz + 0.5 * dt * (fz * imi + gravity[2])
-                    wx = omega[i, 0] + 0.5 * dt * tx * iii
-                    wy = omega[i, 1] + 0.5 * dt * ty * iii
-                    wz = omega[i, 2] + 0.5 * dt * tz * iii
-                    kinetic += 0.5 * ((hx * hx + hy * hy + hz * hz) / imi
-                                      + (wx * wx + wy * wy + wz * wz) / iii)
-                vx += kick * (fx * imi + gravity[0])
-                vy += kick * (fy * imi + gravity[1])
-                vz += kick * (fz * imi + gravity[2])
-                vel[i, 0] = vx
-                vel[i, 1] = vy
-                vel[i, 2] = vz
-                omega[i, 0] += kick * tx * iii
-                omega[i, 1] += kick * ty * iii
-                omega[i, 2] += kick * tz * iii
-                xi += vx * dt
-                yi += vy * dt
-                zi += vz * dt
+                        e_gravity += (gravity[0] * vx + gravity[1] * vy + gravity[2] * vz) * dt / imi
+                    pos[i, 0] = xi
+                    pos[i, 1] = yi
+                    pos[i, 2] = zi
+                    v_sq = vx * vx + vy * vy + vz * vz
+                    if v_sq > max_v_sq or v_sq != v_sq:  # a NaN, once seen, is kept
+                        max_v_sq = v_sq
+                    ddx = xi - pos_ref[i, 0]
+                    ddy = yi - pos_ref[i, 1]
+                    ddz = zi - pos_ref[i, 2]
+                    dsq = ddx * ddx + ddy * ddy + ddz * ddz
+                    if dsq > max_disp_sq or dsq != dsq:
+                        max_disp_sq = dsq
+                chunk_stats[c, C_MAX_RATIO] = max_ratio
+                chunk_stats[c, C_CONTACTS] = contacts
+                chunk_stats[c, C_MAX_DISP] = max_disp_sq
+                chunk_stats[c, C_MAX_SPEED] = max_v_sq
+                chunk_stats[c, C_KINETIC] = kinetic
                 if ledger is not None:
-                    e_gravity += (gravity[0] * vx + gravity[1] * vy + gravity[2] * vz) * dt / imi
-                pos[i, 0] = xi
-                pos[i, 1] = yi
-                pos[i, 2] = zi
-                v_sq = vx * vx + vy * vy + vz * vz
-                if v_sq > max_v_sq or v_sq != v_sq:  # a NaN, once seen, is kept
-                    max_v_sq = v_sq
-                ddx = xi - pos_ref[i, 0]
-                ddy = yi - pos_ref[i, 1]
-                ddz = zi - pos_ref[i, 2]
-                dsq = ddx * ddx + ddy * ddy + ddz * ddz
-                if dsq > max_disp_sq or dsq != dsq:
-                    max_disp_sq = dsq
-            chunk_stats[c, C_MAX_RATIO] = max_ratio
-            chunk_stats[c, C_CONTACTS] = contacts
-            chunk_stats[c, C_MAX_DISP] = max_disp_sq
-            chunk_stats[c, C_MAX_SPEED] = max_v_sq
-            chunk_stats[c, C_KINETIC] = kinetic
-            if ledger is not None:
-                chunk_stats[c, C_ELASTIC] += e_elastic
-                chunk_stats[c, C_DAMPING] += e_damping
-                chunk_stats[c, C_FRICTION] += e_friction
-                chunk_stats[c, C_PLASTIC] += e_plastic
-                chunk_stats[c, C_STIFFENING] += e_stiffening
-                chunk_stats[c, C_GRAVITY] = e_gravity
+                    chunk_stats[c, C_ELASTIC] += e_elastic
+                    chunk_stats[c, C_DAMPING] += e_damping
+                    chunk_stats[c, C_FRICTION] += e_friction
+                    chunk_stats[c, C_PLASTIC] += e_plastic
+                    chunk_stats[c, C_STIFFENING] += e_stiffening
+                    chunk_stats[c, C_GRAVITY] = e_gravity
 
         # ---- 3. walls: measured force, motion; samples; guards ----------------------------
         for w in range(n_walls):

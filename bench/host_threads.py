@@ -9,8 +9,10 @@
    that kind.
 2. The engine: the peer bed (``../shared/peer-bench``, Hertz–Mindlin + rolling, as in
    ``bench/engine.py``) as two scenes, one at 1 thread and one at 2, advanced in alternating
-   blocks in one process, so that the host's drift (tens of percent between minutes on this
-   shared machine) falls on both alike; the speed-up is the ratio of their summed times.
+   blocks in one process (100 steps at N = 4000, 30 at 16000), so that the host's drift
+   (tens of percent between minutes on this shared machine) falls on both alike; the
+   speed-up is the ratio of their summed times, printed with the quartiles of the
+   per-block ratios.
 
 Both run on the engine's threading layer (OpenMP; ``shearlab.engine`` is imported first: the
 layer is fixed by the first parallel kernel of a process, and Numba's default workqueue
@@ -82,8 +84,9 @@ def host_speedups() -> dict:
     return {name: times[name, 1] / times[name, 2] for name in cases}
 
 
-def engine_speedup(size: int, steps: int, blocks: int) -> tuple[float, float, float]:
-    """(1-thread rate, 2-thread rate in M particle-steps/s, speed-up) on the peer bed."""
+def engine_speedup(size: int, steps: int, blocks: int) -> tuple[float, float, float, float, float]:
+    """(1-thread rate, 2-thread rate in M particle-steps/s, speed-up of the summed times, and
+    the quartiles of the per-block speed-ups) on the peer bed."""
     import engine as engine_bench
     from peers.bed import read_lammps_bed
     from peers.liggghts import PEER_BENCH_DIR
@@ -92,20 +95,23 @@ def engine_speedup(size: int, steps: int, blocks: int) -> tuple[float, float, fl
     scenes = {t: engine_bench.bed_scene(bed, engine_bench.hertz_mindlin(True), t) for t in (1, 2)}
     for scene in scenes.values():
         scene.advance(200)  # compiles; untimed
-    spent = {1: 0.0, 2: 0.0}
+    spent = {1: [], 2: []}
     for block in range(blocks):
         for threads in ((1, 2) if block % 2 == 0 else (2, 1)):
             t0 = time.perf_counter()
             scenes[threads].advance(steps)
-            spent[threads] += time.perf_counter() - t0
-    rate = {t: size * steps * blocks / spent[t] / 1e6 for t in spent}
-    return rate[1], rate[2], spent[1] / spent[2]
+            spent[threads].append(time.perf_counter() - t0)
+    one, two = np.array(spent[1]), np.array(spent[2])
+    per_block = one / two
+    rate = {t: size * steps * blocks / float(np.sum(spent[t])) / 1e6 for t in spent}
+    return (rate[1], rate[2], float(one.sum() / two.sum()), float(np.percentile(per_block, 25)),
+            float(np.percentile(per_block, 75)))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", default="4000,16000")
-    parser.add_argument("--blocks", type=int, default=10)
+    parser.add_argument("--blocks", type=int, default=40)
     args = parser.parse_args()
     if numba.config.NUMBA_NUM_THREADS < 2:
         raise SystemExit("needs 2 threads: unset NUMBA_NUM_THREADS or set it to 2 or more")
@@ -113,8 +119,9 @@ def main() -> None:
         print(f"host  {name:34s} 2/1 threads {speedup:.2f}x")
     results = []
     for size in (int(s) for s in args.sizes.split(",")):
-        one, two, speedup = engine_speedup(size, 300 if size <= 4000 else 100, args.blocks)
-        print(f"engine N={size:6d}: 1 thread {one:.2f}, 2 threads {two:.2f} M particle-steps/s")
+        one, two, speedup, low, high = engine_speedup(size, 100 if size <= 4000 else 30, args.blocks)
+        print(f"engine N={size:6d}: 1 thread {one:.2f}, 2 threads {two:.2f} M particle-steps/s; "
+              f"per block 2/1 quartiles {low:.2f}-{high:.2f}")
         results.append(f"N={size} {speedup:.2f}x")
     print("engine 2/1 threads, alternating in one process: " + ", ".join(results))
 

@@ -65,7 +65,7 @@ _WALL_COLUMNS = ("fx_n", "fy_n", "fz_n", "torque_nm", "x_m", "y_m", "z_m", "angl
 # chunks of work per thread when a scene runs on more than one: the threads take them in turn,
 # so one slowed down (another tenant on a shared host, a denser part of the bed) takes fewer;
 # more chunks balance finer, but each reaches past its own particles into the next
-CHUNKS_PER_THREAD = 8
+CHUNKS_PER_THREAD = 4
 LEDGER_COLUMNS = ("wall_work_j", "gravity_work_j", "elastic_energy_j", "damping_j", "friction_j",
                   "plastic_j", "stiffening_j")
 

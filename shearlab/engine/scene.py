@@ -297,6 +297,9 @@ class Scene:
             speed_limit = max(10.0, 20.0 * self.impact_speed)
         self.speed_limit = float(speed_limit)
         self.threads = check_threads(threads) if threads is not None else numba.get_num_threads()
+        # threads that take the chunks (at most ``threads``; fewer only to show that the
+        # result does not depend on which thread took which chunk)
+        self.workers = None
         cutoff = 2 * r_max + self.skin
         for d in range(3):
             if 0.0 < lengths[d] < 2 * cutoff:
@@ -786,7 +789,8 @@ class Scene:
                     self.periodic_length, (0.5 * self.skin) ** 2, self.max_overlap_ratio,
                     self.speed_limit**2,
                     self.chunk_bounds, self.chunk_window, self.chunk_counter,
-                    min(self.threads, self.chunk_bounds.size - 1), self.force_buffer,
+                    min(getattr(self, "workers", None) or self.threads, self.chunk_bounds.size - 1),
+                    self.force_buffer,
                     self.chunk_stats, self.wall_acc,
                     self.scratch, self.scratch_index,
                     n_steps - done, sample_every, done, sample_wall, sample_scalar,

@@ -52,3 +52,16 @@ def test_same_seed_same_run():
     a.advance(2000)
     b.advance(2000)
     np.testing.assert_array_equal(a.positions, b.positions)
+
+
+def test_the_result_does_not_depend_on_which_thread_took_which_chunk():
+    """The threads take the chunks in turn (a dynamic schedule): one worker taking all of a
+    two-thread scene's chunks must give the two workers' run to the last bit."""
+    shared, alone = dense_bed(2), dense_bed(2)
+    alone.workers = 1  # the same chunks and force-buffer windows, one thread takes them all
+    assert shared.chunk_bounds.size - 1 > 2
+    for scene in (shared, alone):
+        scene.advance(1500)
+    assert shared.contact_count() > 300
+    np.testing.assert_array_equal(alone.positions, shared.positions)
+    np.testing.assert_array_equal(alone.forces, shared.forces)

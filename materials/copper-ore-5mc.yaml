@@ -51,4 +51,6 @@ reference:                       # for comparison in reports; never used by the 
   consolidation_stress_kpa: 54.8     # section 4: consolidated at 54.8 kPa
   jenike_internal_friction_deg: 47.3 # Table 2: Jenike shear
   dem_internal_friction_deg: 44.6    # Table 2: DEM ring shear
+  bulk_density_min_kg_m3: 1042.8      # section 3.1: lab bulk density 1042.8-1752.4 kg/m^3
+  bulk_density_max_kg_m3: 1752.4      #   (range over the lab's stresses; not per stress)
   simulation_time_step_s: 1.0e-7     # Table 1: simulation time step

@@ -51,4 +51,6 @@ reference:                       # for comparison in reports; never used by the 
   consolidation_stress_kpa: 38.7     # section 4: consolidated at 38.7 kPa
   jenike_internal_friction_deg: 46.7 # Table 2: Jenike shear
   dem_internal_friction_deg: 44.8    # Table 2: DEM ring shear
+  bulk_density_min_kg_m3: 1350.4      # section 3.1: lab bulk density 1350.4-1797.3 kg/m^3
+  bulk_density_max_kg_m3: 1797.3      #   (range over the lab's stresses; not per stress)
   simulation_time_step_s: 1.0e-7     # Table 1: simulation time step

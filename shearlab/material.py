@@ -257,6 +257,10 @@ SCHEMA: tuple[KeySpec, ...] = (
     KeySpec("reference.dem_internal_friction_deg", "dem_internal_friction_deg", unit="deg",
             low=0.0, high=90.0, low_open=True, high_open=True, required=False,
             note="the source's own DEM result"),
+    KeySpec("reference.bulk_density_min_kg_m3", "bulk_density_min", unit="kg/m^3", low=0.0, high=30000.0,
+            low_open=True, required=False, note="laboratory bulk density, lowest (of its stresses)"),
+    KeySpec("reference.bulk_density_max_kg_m3", "bulk_density_max", unit="kg/m^3", low=0.0, high=30000.0,
+            low_open=True, required=False, note="laboratory bulk density, highest (of its stresses)"),
     KeySpec("reference.simulation_time_step_s", "simulation_time_step_s", unit="s", low=0.0,
             high=1.0, low_open=True, required=False, note="the source's DEM step; shown, never used"),
 )
@@ -488,7 +492,10 @@ class ReferenceResults:
     ``consolidation_stress_pa`` is the σ_pre of the reference tests (Pa);
     ``jenike_internal_friction_deg`` the laboratory φ (seed: Jenike shear tester);
     ``dem_internal_friction_deg`` the source's own DEM result; ``simulation_time_step_s``
-    the source's DEM time step (shown by ``--explain``, never used).
+    the source's DEM time step (shown by ``--explain``, never used); ``bulk_density_min`` and
+    ``bulk_density_max`` (kg/m³) the range of the laboratory bulk density over the stresses of
+    its tests (the seed quotes Report 11040-1's range per moisture content, not the stress of
+    each value), set beside the simulated ρb in ``run.json`` and the report.
     """
 
     source: str = ""
@@ -496,6 +503,8 @@ class ReferenceResults:
     consolidation_stress_pa: float | None = None
     jenike_internal_friction_deg: float | None = None
     dem_internal_friction_deg: float | None = None
+    bulk_density_min: float | None = None
+    bulk_density_max: float | None = None
     simulation_time_step_s: float | None = None
     card_path: str = field(default="reference", compare=False, repr=False)
 
@@ -503,6 +512,10 @@ class ReferenceResults:
         for spec in SCHEMA:
             if spec.section == "reference" and spec.kind == "number":
                 _check_number(self.card_path, spec, getattr(self, spec.attribute))
+        low, high = self.bulk_density_min, self.bulk_density_max
+        if low is not None and high is not None and high < low:
+            raise _fail(self.card_path, "reference.bulk_density_max_kg_m3", _fmt(high), "below the minimum",
+                        f">= reference.bulk_density_min_kg_m3 = {_fmt(low)} kg/m^3")
 
 
 # ---- the material -------------------------------------------------------------------------------
@@ -603,6 +616,11 @@ class Material:
                         "a SizeDistribution")
         if self.law == "mepa":
             self._validate_mepa()
+        ref = self.reference
+        if ref is not None and ref.bulk_density_max is not None and ref.bulk_density_max >= self.density:
+            raise _fail(src, "reference.bulk_density_max_kg_m3", _fmt(ref.bulk_density_max),
+                        "at or above the particle density",
+                        f"< particles.density_kg_m3 = {_fmt(self.density)} kg/m^3 (a bulk has voids)")
 
     def _validate_mepa(self) -> None:
         src = self.card_path
@@ -785,6 +803,9 @@ class Material:
             dt_default=DEFAULT_DT_SAFETY * step.dt_limit,
             rayleigh_time=self.rayleigh_time(),
             source_time_step=None if self.reference is None else self.reference.simulation_time_step_s,
+            particle_density=self.density,
+            lab_bulk_density=None if self.reference is None
+            else (self.reference.bulk_density_min, self.reference.bulk_density_max),
         )
 
 
@@ -829,6 +850,8 @@ class DerivedValues:
     dt_default: float
     rayleigh_time: float
     source_time_step: float | None
+    particle_density: float = 0.0
+    lab_bulk_density: tuple[float | None, float | None] | None = None  # kg/m^3 (lowest, highest)
 
     def rows(self) -> list[tuple[str, str, str, str]]:
         """``(quantity, value, unit, note)`` rows for the ``--explain`` table."""
@@ -871,6 +894,12 @@ class DerivedValues:
         if self.source_time_step is not None:
             add("time step of the source", self.source_time_step, "s",
                 f"dt_limit / source = {step.dt_limit / self.source_time_step:.3g}")
+        known = [v for v in (self.lab_bulk_density or ()) if v is not None]
+        if known:
+            values = " .. ".join(f"{v:.5g}" for v in known)
+            fractions = " .. ".join(f"{v / self.particle_density:.3g}" for v in known)
+            add("laboratory bulk density (reference)", values, "kg/m^3",
+                f"solid fraction {fractions} (the particle count above assumes {self.solid_fraction:g})")
         return rows
 
     def table(self) -> str:

@@ -422,6 +422,8 @@ def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wal
                   else ref.consolidation_stress_pa / 1e3,
                   "jenike_internal_friction_deg": ref.jenike_internal_friction_deg,
                   "dem_internal_friction_deg": ref.dem_internal_friction_deg,
+                  "bulk_density_min_kg_m3": ref.bulk_density_min,
+                  "bulk_density_max_kg_m3": ref.bulk_density_max,
                   "moisture_content_percent": ref.moisture_content_percent}
         facts["reference"] = {k: v for k, v in values.items() if v is not None}
     result = Result(test, material, fidelity, stages, evaluation, facts, out)

@@ -31,6 +31,8 @@ TABLE1 = dict(poisson_ratio=0.34, youngs_modulus=119e9, density=2481.3, k1=4.75e
               radius_max=3.49e-3)
 K_ADH = {"copper-ore-5mc": 3.56e8, "copper-ore-8mc": 5.93e8, "copper-ore-dry": 0.0}
 TABLE2 = {"copper-ore-5mc": (47.3, 44.6, 54.8e3), "copper-ore-8mc": (46.7, 44.8, 38.7e3)}
+# the seed's section 3.1: bulk density range of Sample 1 (kg/m^3)
+LAB_BULK_DENSITY = {"copper-ore-5mc": (1042.8, 1752.4), "copper-ore-8mc": (1350.4, 1797.3)}
 
 
 def card_dict(name: str = "copper-ore-8mc") -> dict:
@@ -75,6 +77,7 @@ def test_cohesive_cards_carry_table_2(cards, name):
     assert reference.dem_internal_friction_deg == dem
     assert reference.consolidation_stress_pa == pytest.approx(stress)
     assert reference.simulation_time_step_s == 1e-7
+    assert (reference.bulk_density_min, reference.bulk_density_max) == LAB_BULK_DENSITY[name]
     assert cards["copper-ore-dry"].reference is None
 
 
@@ -197,6 +200,11 @@ BAD = [
      [f"{SIZE}.number_fraction = [0.5, 0.6]", "sum to 1.1", "sum to 1"]),
     ("reference angle out of range", _set("reference.jenike_internal_friction_deg", 95),
      ["reference.jenike_internal_friction_deg = 95", "0 < value < 90 deg"]),
+    ("lab bulk density range reversed", _set("reference.bulk_density_max_kg_m3", 1000.0),
+     ["reference.bulk_density_max_kg_m3 = 1000", "below the minimum", ">= reference.bulk_density_min_kg_m3 = 1350.4"]),
+    ("lab bulk density above the particle density", _set("reference.bulk_density_max_kg_m3", 2500.0),
+     ["reference.bulk_density_max_kg_m3 = 2500", "at or above the particle density",
+      "< particles.density_kg_m3 = 2481.3"]),
     ("section is not a mapping", _set("contact", [1, 2]), ["contact = [1, 2]", "not a mapping"]),
     ("bad YAML syntax", "name: x\nparticles: [1, 2\n", ["YAML syntax error", "line 3"]),
     ("duplicate key", "name: a\nname: b\n", ["(line 2) name = (repeated)", "duplicate key"]),
@@ -269,6 +277,9 @@ def test_cli_ok_and_explain():
     assert units["mean particle mass"][-1] == "kg"
     assert "s" in units["stable time step dt_limit"] and "kPa" in units["load for the time step"]
     assert "38.7" in units["load for the time step"]  # the card's consolidation stress
+    # the lab's bulk density as solid fractions of the particle density: 1350.4 / 2481.3, 1797.3 / 2481.3
+    lab = [line for line in out.splitlines() if line.startswith("laboratory bulk density")]
+    assert len(lab) == 1 and "1350.4 .. 1797.3" in lab[0] and "solid fraction 0.544 .. 0.724" in lab[0]
 
 
 def test_with_validates_and_names_the_field(cards):

@@ -105,7 +105,7 @@ def main() -> None:
     names = list(tables)
     if len(names) >= 2:
         parts = []
-        for output in ("tau_c_kpa", "phi_lin_deg", "phi_e_deg", "sigma_c_kpa"):
+        for output in ("tau_c_kpa", "phi_lin_deg", "phi_e_deg", "sigma_c_kpa", "rho_b_kg_m3"):
             part = compare_levels(tables[names[0]], tables[names[1]], output)
             part.insert(0, "output", output)
             parts.append(part)
@@ -177,7 +177,7 @@ def plot(tables, tests, path: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    outputs = ("tau_c_kpa", "phi_lin_deg", "phi_e_deg")
+    outputs = ("tau_c_kpa", "phi_lin_deg", "phi_e_deg", "rho_b_kg_m3")
     fig, axes = plt.subplots(1, len(outputs), figsize=(4.2 * len(outputs), 3.6), constrained_layout=True)
     for colour, (card, table) in zip(("C0", "C3", "C2", "C1"), tables.items()):
         for ax, output in zip(axes, outputs):

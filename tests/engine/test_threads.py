@@ -65,3 +65,49 @@ def test_the_result_does_not_depend_on_which_thread_took_which_chunk():
     assert shared.contact_count() > 300
     np.testing.assert_array_equal(alone.positions, shared.positions)
     np.testing.assert_array_equal(alone.forces, shared.forces)
+
+
+def test_a_sheared_ring_shear_cell_runs_the_same_on_two_threads():
+    """The cell's own physics at two threads: cylinders, bars moving with the lid (kinematic
+    particles), the lid's force servo, MEPA with adhesion and rolling. A settled bed is
+    sheared from one state at 1 and at 2 threads; forces and the lid's torque agree."""
+    import pickle
+
+    from shearlab.cell import RingShearCell, build_cell
+    from shearlab.material import Material
+
+    card = {"name": "thread-grains",
+            "particles": {"density_kg_m3": 2500.0, "youngs_modulus_gpa": 1.0, "poisson_ratio": 0.3,
+                          "size_distribution": {"kind": "truncated_gaussian", "radius_mean_mm": 2.5,
+                                                "radius_spread_fraction": 0.1}},
+            "contact": {"law": "mepa", "n": 1.5, "k1_n_per_m_pow_n": 2e7, "k2_n_per_m_pow_n": 1e8,
+                        "k_adh_n_per_m_pow_n": 1e7, "restitution": 0.5, "static_friction": 0.4,
+                        "rolling_friction": 0.1, "rolling_damping": 0.3},
+            "walls": {"wall_friction": 0.0, "base_friction": 0.7}}
+    cell = RingShearCell(inner_radius_m=0.02, outer_radius_m=0.045, fill_height_m=0.012, bar_count=10,
+                         name="threads")
+    model = build_cell(cell, Material.from_dict(card, source="thread-grains"), seed=2, threads=1,
+                       max_stress_pa=1e4)
+    model.scene.gravity[:] = (0.0, 0.0, -40.0)  # settles in 60 ms instead of 0.2 s
+    model.scene.advance(60000)
+    model.scene.gravity[:] = (0.0, 0.0, -9.81)
+    model.scene.advance(10000)
+    model.lower_lid_onto_bed()
+    model.set_normal_stress(5e3, max_speed_m_s=0.3)
+    model.scene.advance(10000)  # the lid and its bars come down onto the bed
+    model.set_shear_velocity(0.1)
+    two = pickle.loads(pickle.dumps(model))
+    two.scene.threads = 2
+    samples = {}
+    for name, m in (("one", model), ("two", two)):
+        samples[name] = m.scene.advance(1000, sample_every=250)
+    assert two.scene.chunk_bounds.size - 1 > 2 and model.scene.chunk_bounds.size - 1 == 1
+    assert model.scene.contact_count() > 200
+    scale = np.abs(model.scene.forces).max()
+    np.testing.assert_allclose(two.scene.forces, model.scene.forces, rtol=0, atol=1e-9 * scale)
+    torque = samples["one"]["lid_torque_nm"].to_numpy()
+    assert np.abs(torque).min() > 0.0  # the bars are in the bed
+    np.testing.assert_allclose(samples["two"]["lid_torque_nm"].to_numpy(), torque, rtol=0,
+                               atol=1e-9 * np.abs(torque).max())
+    np.testing.assert_allclose(samples["two"]["lid_z_m"].to_numpy(), samples["one"]["lid_z_m"].to_numpy(),
+                               rtol=0, atol=1e-12)

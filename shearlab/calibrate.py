@@ -4,11 +4,17 @@ The seed found k_adh "iteratively" until the simulated internal friction angle m
 Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does that search:
 
 * **Target** (:class:`CalibrationTarget`): outputs of a locus at a consolidation stress σpre:
-  any of φlin, φe (degrees) and τc (kPa). From a laboratory CSV in the ``shearlab evaluate``
+  any of φlin, φe (degrees), τc (kPa) and the bulk density ρb (kg/m³; the one a locus
+  reports, at its preshear). ρb is the output k_adh governs most: on the tests' tiny cell it
+  falls smoothly from 920 to 654 kg/m³ as k_adh rises from 1e6 to 1e8 N/m^1.5 (two seeds
+  within 25 kg/m³), while τc and φlin scatter without a trend; at quick fidelity the 5 %
+  mc ore (k_adh 15 % of k2) is 35-50 kg/m³ denser than the 8 % mc ore (25 %) at every σpre
+  while their τc are the same within the replica scatter. From a laboratory CSV in the ``shearlab evaluate``
   format (evaluated the same way as a simulated locus; the locus whose σpre is nearest the
   test's) or given as values.
 * **Residuals**: ``r = (simulated - target) / tolerance`` per matched output, with the
-  tolerances of ``shearlab study`` (1° on angles, 10 % of the target on τc). The search stops
+  tolerances of ``shearlab study`` (1° on angles, 10 % of the target on τc; the same
+  relative tolerance on ρb, where a laboratory's repeatability asks for ~2 %). The search stops
   as soon as every ``|r| <= 1``.
 * **Search** (in a unit coordinate ``u`` per parameter: the logarithm of k_adh, linear for
   the frictions, between its bounds): one parameter and one output is a root search, a
@@ -64,7 +70,7 @@ PARAMETERS = {
     "mu_s": ("mu_s", "contact.static_friction", "linear", (0.05, 1.5)),
 }
 K_ADH_RANGE = 10.0  # default k_adh bounds: card value / 10 … × 10
-OUTPUTS = {"phi_lin_deg": "φlin [°]", "phi_e_deg": "φe [°]", "tau_c_kpa": "τc [kPa]"}
+OUTPUTS = {"phi_lin_deg": "φlin [°]", "phi_e_deg": "φe [°]", "tau_c_kpa": "τc [kPa]", "rho_b_kg_m3": "ρb [kg/m³]"}
 
 
 @dataclass(frozen=True)
@@ -83,7 +89,7 @@ class CalibrationTarget:
         for name, value in self.values.items():
             if name not in OUTPUTS:
                 raise InputError(f"{self.source}: target {name!r}: unknown output; allowed {', '.join(OUTPUTS)}")
-            low, high = (0.0, 90.0) if name.endswith("_deg") else (0.0, 1e4)
+            low, high = (0.0, 90.0) if name.endswith("_deg") else (0.0, 3e4) if name == "rho_b_kg_m3" else (0.0, 1e4)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and low <= value < high):
                 raise InputError(f"{self.source}: target {name} = {value!r}: allowed {low:g} … {high:g}")
         if not (self.sigma_pre_kpa > 0 and math.isfinite(self.sigma_pre_kpa)):
@@ -126,10 +132,14 @@ class CalibrationTarget:
         if sigma_pre_kpa is None and len(loci) > 1:
             raise InputError(f"{path}: {len(loci)} loci: allowed one, or choose with --sigma-pre-kpa")
         locus = loci[0] if sigma_pre_kpa is None else min(loci, key=lambda l: abs(l.sigma_pre_kpa - sigma_pre_kpa))
-        names = match or list(OUTPUTS)
+        names = match or [n for n in OUTPUTS if getattr(locus, n) is not None]  # ρb only if measured
         unknown = [n for n in names if n not in OUTPUTS]
         if unknown:
             raise InputError(f"--match {unknown[0]}: unknown output; allowed {', '.join(OUTPUTS)}")
+        missing = [n for n in names if getattr(locus, n) is None]
+        if missing:
+            raise InputError(f"--match {missing[0]}: {path} has no {missing[0]} for locus {locus.label}: "
+                             f"allowed a CSV with that column, or another output")
         values = {n: float(getattr(locus, n)) for n in names}
         data = locus.data
         points = pd.DataFrame({"kind": ["preshear"] + ["shear"] * len(data.sigma_sh_kpa),

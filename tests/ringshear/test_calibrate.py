@@ -13,7 +13,7 @@ from shearlab.calibrate import CalibrationTarget, calibrate, parameters_for
 from shearlab.cli import app
 from shearlab.material import Material
 
-from .conftest import SHORT_STAGES, TEST_FIDELITY, small_test
+from .conftest import SHORT_STAGES, TEST_CELL, TEST_FIDELITY, small_test
 
 START = {"k_adh": 3e6}
 BOUNDS = {"k_adh": (1e6, 1e8)}
@@ -32,7 +32,8 @@ def calibrated(finished_run, test_material, tmp_path_factory):
     engine thread, and 1.4 kPa at 5e7 with two (the same run up to round-off, then chaos);
     2.2, 2.2, 2.4 kPa at 1.5e7, 3.8e7, 2e8. Two earlier versions of this test asserted
     recovery and failed in CI for that reason (met at 2.6e6 for 1e7, at 5e6 for 5e7).
-    Recovery is checked at quick fidelity (876 spheres, τc spread ~5 %) by a benchmark."""
+    Recovery is checked at quick fidelity (876 spheres, τc spread ~5 %) by a benchmark, and
+    here from the bulk density, which k_adh does govern (``test_k_adh_is_recovered_from_the_bulk_density``)."""
     result, _ = finished_run
     target = CalibrationTarget(result.test.sigma_pre_kpa, {"tau_c_kpa": result.locus.tau_c_kpa}, "synthetic")
     start = test_material.with_(**START)
@@ -86,6 +87,36 @@ def test_a_restarted_calibration_reuses_its_runs(calibrated, test_material):
                       replicas=1, seed=3, relative=0.10)
     assert again.parameters == cal.parameters
     assert len(pd.read_csv(out / "evaluations.csv")) == len(before)  # nothing recomputed
+
+
+@pytest.fixture(scope="module")
+def recovered(test_material, tmp_path_factory):
+    """k_adh found again from the bulk density its own run gave. On the tiny cell ρb falls
+    smoothly with k_adh while τc is noise (measured, short stages, seeds 3 / 4: ρb 917 / 925,
+    892 / 875, 825 / 799, 731 / 730, 652 / 657 kg/m³ at k_adh 1e6, 3e6, 1e7, 3e7, 1e8): about
+    130 kg/m³ per decade, so a 2 % tolerance (16 kg/m³) pins k_adh to a factor of ~1.35."""
+    truth = test_material.k_adh  # 1e7 N/m^1.5
+    test = small_test(stages=SHORT_STAGES)
+    made = test.run(test_material, TEST_CELL, TEST_FIDELITY, out=None, seed=3)
+    target = CalibrationTarget(test.sigma_pre_kpa, {"rho_b_kg_m3": made.locus.rho_b_kg_m3}, "synthetic (ρb)")
+    start = test_material.with_(**START)
+    out = tmp_path_factory.mktemp("recover")
+    cal = calibrate(start, test, target, parameters_for(start, ["k_adh"], BOUNDS), TEST_FIDELITY, out=out,
+                    max_evaluations=5, replicas=1, seed=3, relative=0.02)
+    return cal, truth, out
+
+
+def test_k_adh_is_recovered_from_the_bulk_density(recovered):
+    cal, truth, out = recovered
+    assert cal.converged, cal.message
+    assert truth / 1.5 < cal.parameters["k_adh"] < truth * 1.5
+    log = pd.read_csv(out / "evaluations.csv")
+    search = log[log.role == "search"]
+    assert 2 <= len(search) <= 5 and (search.r_rho_b_kg_m3.abs() <= 1.0).any()
+    # the start (k_adh 3e6, less adhesion) packs denser than the target
+    assert search.rho_b_kg_m3.iloc[0] > cal.target.values["rho_b_kg_m3"]
+    uncertainty = cal.uncertainty["k_adh"]
+    assert uncertainty is not None and 0.0 < uncertainty < cal.parameters["k_adh"]
 
 
 @pytest.mark.parametrize("args, message", [

@@ -116,6 +116,8 @@ def test_residuals_use_degrees_for_angles_and_a_fraction_for_tau_c():
     r = _residuals({"phi_lin_deg": 48.2, "tau_c_kpa": 9.0}, target, 1.0, 0.10)
     assert r["phi_lin_deg"] == pytest.approx(1.5)
     assert r["tau_c_kpa"] == pytest.approx(-1.0)
+    density = CalibrationTarget(38.7, {"rho_b_kg_m3": 1500.0}, "synthetic")
+    assert _residuals({"rho_b_kg_m3": 1530.0}, density, 1.0, 0.02)["rho_b_kg_m3"] == pytest.approx(1.0)
 
 
 def test_target_values_parse_and_bad_targets_are_refused(tmp_path):
@@ -130,6 +132,9 @@ def test_target_values_parse_and_bad_targets_are_refused(tmp_path):
         CalibrationTarget.parse("phi_lin_deg=46.7", None)
     with pytest.raises(InputError, match="allowed 0 … 90"):
         CalibrationTarget.parse("phi_lin_deg=120", 38.7)
+    assert CalibrationTarget.parse("rho_b_kg_m3=1520,sigma_pre_kpa=20", None).values == {"rho_b_kg_m3": 1520.0}
+    with pytest.raises(InputError, match="rho_b_kg_m3 = 40000.0: allowed 0 … 30000"):
+        CalibrationTarget.parse("rho_b_kg_m3=40000", 20.0)
     with pytest.raises(InputError, match="file not found"):
         CalibrationTarget.parse(str(tmp_path / "lab.csv"), 38.7)
 
@@ -147,6 +152,16 @@ def test_target_from_a_laboratory_csv_is_evaluated_like_a_simulated_locus(tmp_pa
     assert t.sigma_pre_kpa == pytest.approx(20.0)
     assert t.values == {"phi_lin_deg": pytest.approx(locus.phi_lin_deg), "tau_c_kpa": pytest.approx(locus.tau_c_kpa)}
     assert list(t.points.kind) == ["preshear", "shear", "shear", "shear"]
+    # without a bulk density column the default targets leave ρb out, and asking for it is refused
+    assert "rho_b_kg_m3" not in CalibrationTarget.from_csv(csv, sigma_pre_kpa=19.0).values
+    with pytest.raises(InputError, match="has no rho_b_kg_m3 for locus B"):
+        CalibrationTarget.from_csv(csv, sigma_pre_kpa=19.0, match=["rho_b_kg_m3"])
+    with_density = tmp_path / "lab-density.csv"
+    with_density.write_text("locus,kind,sigma_kpa,tau_kpa,rho_b_kg_m3\nB,preshear,20,15,1520\nB,shear,6,7,\n"
+                            "B,shear,10,9.4,\nB,shear,14,11.8,\n")
+    t = CalibrationTarget.from_csv(with_density)
+    locus = evaluate_test(with_density).loci[0]
+    assert t.values["rho_b_kg_m3"] == pytest.approx(locus.rho_b_kg_m3) and locus.rho_b_kg_m3 > 0
 
 
 def test_parameters_and_bounds_are_checked(test_material):
@@ -167,6 +182,7 @@ def test_parameters_and_bounds_are_checked(test_material):
 class _FakeLocus:
     def __init__(self, tau_c_kpa, phi_lin_deg):
         self.tau_c_kpa, self.phi_lin_deg, self.phi_e_deg = tau_c_kpa, phi_lin_deg, phi_lin_deg + 15.0
+        self.rho_b_kg_m3 = 1000.0  # as in the points the fake run writes
 
 
 def _fake_runs(monkeypatch, offsets):

@@ -2,8 +2,9 @@
 
     .venv/bin/python bench/k_adh_sweep.py RUN_DIR [RUN_DIR ...] --out DIR
 
-Each RUN_DIR is a finished ``shearlab run`` (one locus, as ``protocols/saved-preshear.yaml``
-makes); its card (``run.json``'s ``card``) gives k_adh. For every output (ρb, τc, φlin, φe,
+Each RUN_DIR is a ``shearlab run`` (one locus, as ``protocols/saved-preshear.yaml`` makes);
+its card (``run.json``'s ``card``) gives k_adh; folders of runs that did not finish are
+named and left out. For every output (ρb, τc, φlin, φe,
 σc) the script fits a line against log10 k_adh over all runs and states the slope with its
 p-value, the spread between seeds at one k_adh (pooled sd), and the *authority*: the change
 of the fitted line over the swept range divided by that spread. An output with authority
@@ -72,7 +73,10 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    table = sweep_table(args.runs)
+    finished = [d for d in args.runs if (d / "flow_properties.csv").is_file() and (d / "run.json").is_file()]
+    for folder in sorted(set(args.runs) - set(finished)):
+        print(f"{folder}: not finished (no flow_properties.csv; a stopped run says why at its end), left out")
+    table = sweep_table(finished)
     power = authority(table)
     table.to_csv(args.out / "k_adh_sweep.csv", index=False)
     power.to_csv(args.out / "k_adh_authority.csv", index=False)
@@ -88,6 +92,9 @@ def main() -> None:
                      f"{row.change_over_range:+.3g} | {row.authority:.2f} |")
     (args.out / "k_adh_sweep.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+    if power["authority"].isna().all():
+        print("no k_adh has two seeds yet: the seed spread, and with it the authority, is unknown")
+        return
     best = power.loc[power["authority"].idxmax()]
     print(f"k_adh governs {best.output} most: authority {best.authority:.2f} "
           f"(change {best.change_over_range:+.3g} over the range against a seed sd of {best.seed_sd:.3g})")

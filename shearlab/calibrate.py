@@ -71,6 +71,8 @@ PARAMETERS = {
 }
 K_ADH_RANGE = 10.0  # default k_adh bounds: card value / 10 … × 10
 OUTPUTS = {"phi_lin_deg": "φlin [°]", "phi_e_deg": "φe [°]", "tau_c_kpa": "τc [kPa]", "rho_b_kg_m3": "ρb [kg/m³]"}
+TARGET_RANGES = {"phi_lin_deg": (0.0, 90.0), "phi_e_deg": (0.0, 90.0), "tau_c_kpa": (0.0, 1e4),
+                 "rho_b_kg_m3": (0.0, 3e4)}  # allowed target values [low, high)
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,7 @@ class CalibrationTarget:
         for name, value in self.values.items():
             if name not in OUTPUTS:
                 raise InputError(f"{self.source}: target {name!r}: unknown output; allowed {', '.join(OUTPUTS)}")
-            low, high = (0.0, 90.0) if name.endswith("_deg") else (0.0, 3e4) if name == "rho_b_kg_m3" else (0.0, 1e4)
+            low, high = TARGET_RANGES[name]
             if not (isinstance(value, (int, float)) and math.isfinite(value) and low <= value < high):
                 raise InputError(f"{self.source}: target {name} = {value!r}: allowed {low:g} … {high:g}")
         if not (self.sigma_pre_kpa > 0 and math.isfinite(self.sigma_pre_kpa)):

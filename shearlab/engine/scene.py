@@ -49,9 +49,8 @@ from shearlab.engine.step import (
     PLANE,
     REBUILD,
     TRIANGLE,
-    WINDOW_HI,
-    WINDOW_LO,
-    WINDOW_OFFSET,
+    WINDOW_REACH,
+    WINDOW_ROW0,
     advance_kernel,
     triangle_distances,
 )
@@ -634,21 +633,22 @@ class Scene:
         return 1 if self.threads <= 1 else CHUNKS_PER_THREAD * self.threads
 
     def _chunk_windows(self) -> np.ndarray:
-        """Each chunk's window of the force buffer: (first particle, one past the last
-        particle its pairs reach, first row). A pair is visited from its lower-numbered
+        """Each chunk's window of the force buffer: (one past the last particle its pairs
+        reach, the row of particle 0: the window's first row minus the chunk's first
+        particle). A pair is visited from its lower-numbered
         particle and the list is in cell order, so a chunk's pairs reach only a little
         past its own particles: the buffer is about N rows, not one N-row buffer per
         chunk, and the per-particle pass sums only the windows that hold its particle.
         Windows are two rows (96 B) apart, so no two chunks write one cache line."""
         bounds = self.chunk_bounds
         chunks = bounds.size - 1
-        window = np.zeros((chunks, 3), dtype=np.int64)
+        window = np.zeros((chunks, 2), dtype=np.int64)
         offset = 0
         for c in range(chunks):
             lo, hi = int(bounds[c]), int(bounds[c + 1])
             first, last = int(self.start[lo]), int(self.start[hi])
             reach = max(hi, int(self.partner[first:last].max()) + 1) if last > first else hi
-            window[c] = (lo, reach, offset)
+            window[c] = (reach, offset - lo)
             offset += reach - lo + 2
         return window
 
@@ -716,8 +716,7 @@ class Scene:
         self.chunk_bounds = self._chunk_bounds()
         self.chunk_window = self._chunk_windows()
         chunks = self.chunk_bounds.size - 1
-        rows = int(self.chunk_window[-1, WINDOW_OFFSET] + self.chunk_window[-1, WINDOW_HI]
-                   - self.chunk_window[-1, WINDOW_LO])
+        rows = int(self.chunk_window[-1, WINDOW_ROW0] + self.chunk_window[-1, WINDOW_REACH])
         # the buffer is all zeros between steps (the per-particle pass clears what it sums)
         buffer = getattr(self, "force_buffer", None)
         if buffer is None or buffer.ndim != 2 or buffer.shape[0] < rows:

@@ -71,9 +71,10 @@ N_LEDGER = 6
 (C_MAX_RATIO, C_CONTACTS, C_MAX_DISP, C_MAX_SPEED, C_KINETIC, C_ELASTIC, C_DAMPING, C_FRICTION,
  C_PLASTIC, C_GRAVITY, C_STIFFENING) = range(11)
 N_CHUNK_STATS = 11
-# columns of a chunk's force-buffer window: its first particle, one past the last particle its
-# pairs reach, the window's first row in the buffer
-WINDOW_LO, WINDOW_HI, WINDOW_OFFSET = range(3)
+# columns of a chunk's force-buffer window: one past the last particle its pairs reach, and
+# the buffer row particle i of the window would have at i = 0 (the window's first row minus
+# the chunk's first particle), so that particle i's row is ``row0 + i``
+WINDOW_REACH, WINDOW_ROW0 = range(2)
 
 # wall servo columns: active (0/1), target compressive force (N), gain (m/s/N), max speed
 # (m/s), integral time (s; 0 = proportional only), integral of the force error (N s),
@@ -173,7 +174,7 @@ def pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start,
     e_plastic = 0.0
     e_stiffening = 0.0
     p_bulk = param_tuple(params, 0)
-    row0 = chunk_window[c, WINDOW_OFFSET] - chunk_window[c, WINDOW_LO]  # buffer row of particle 0
+    row0 = chunk_window[c, WINDOW_ROW0]
     for i in range(chunk_bounds[c], chunk_bounds[c + 1]):
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -392,8 +393,8 @@ def advance_kernel(
                     ty = 0.0
                     tz = 0.0
                     for b in range(c + 1):  # the chunks whose pairs can reach particle i
-                        if i < chunk_window[b, WINDOW_HI]:
-                            row = chunk_window[b, WINDOW_OFFSET] + i - chunk_window[b, WINDOW_LO]
+                        if i < chunk_window[b, WINDOW_REACH]:
+                            row = chunk_window[b, WINDOW_ROW0] + i
                             fx += force_buffer[row, 0]
                             fy += force_buffer[row, 1]
                             fz += force_buffer[row, 2]

@@ -73,12 +73,16 @@ def fetch_add(typingctx, counters, index, value):
     The engine's dynamic schedule: each thread of a parallel loop takes the next chunk
     of work from a shared counter until none is left, so a thread that is slowed down (a
     shared host's other tenants, a heavier part of the bed) takes fewer chunks instead of
-    holding the others at the loop's end. Numba's ``prange`` splits statically on the
+    holding the others at the loop's end; with ``value`` 0 it reads a flag another thread
+    set. Numba's ``prange`` splits statically on the
     OpenMP layer (``numba.set_parallel_chunksize`` did not change that here, measured)."""
     def codegen(context, builder, signature, args):
         array_type = signature.args[0]
         array = context.make_array(array_type)(context, builder, args[0])
         pointer = cgutils.get_item_pointer(context, builder, array_type, array, [args[1]])
-        return builder.atomic_rmw("add", pointer, args[2], "monotonic")
+        # acquire-release: a flag set after a chunk's writes publishes them to the thread
+        # that reads the flag (on x86 the same instruction as relaxed; it stops the compiler
+        # moving the chunk's stores past the flag)
+        return builder.atomic_rmw("add", pointer, args[2], "acq_rel")
 
     return types.int64(types.int64[::1], types.intp, types.int64), codegen

@@ -52,6 +52,7 @@ from shearlab.engine.step import (
     WINDOW_REACH,
     WINDOW_ROW0,
     advance_kernel,
+    chunk_counter_size,
     triangle_distances,
 )
 from shearlab.engine.timestep import DEFAULT_DT_SAFETY, estimate_time_step
@@ -725,8 +726,8 @@ class Scene:
                 or self.wall_acc.shape[:2] != (chunks, nw):
             self.chunk_stats = np.zeros((chunks, N_CHUNK_STATS))
             self.wall_acc = np.zeros((chunks, nw, 4))
-        # the two loops' chunk counters, a cache line apart
-        self.chunk_counter = np.zeros(16, dtype=np.int64)
+        # the two loops' chunk counters and each chunk's "pairs done" flag, a cache line apart
+        self.chunk_counter = np.zeros(chunk_counter_size(chunks), dtype=np.int64)
         most = int(np.diff(self.start).max()) if n else 0
         if getattr(self, "scratch", None) is None or self.scratch.shape[:2] != (chunks, most + 128):
             # per thread: one particle's partners; padded so threads never share a cache page

@@ -3,17 +3,18 @@
 One step (leapfrog, equivalent to velocity Verlet; positions at whole steps, velocities at
 half steps):
 
+0. the servo walls' velocities from the previous step's measured force;
 1. pair forces at ``x(t)`` with the half-step velocities, each chunk of particles writing
    into its own window of the force buffer (race-free; the windows are summed in a fixed
    order, so a run depends on the thread count only through round-off). The threads take
    the chunks in turn from a shared counter (``jit.fetch_add``): a dynamic schedule, so a
    thread slowed down by the host or by a denser part of the bed takes fewer chunks, while
    the result does not depend on which thread took which chunk;
-2. per particle (the same chunks, taken in turn again): sum the windows that hold the
-   particle, add wall contacts and gravity, kick ``v += F/m dt``,
+2. per particle (the same chunks, taken in turn again, in the same parallel region: a
+   chunk starts as soon as the pair chunks that reach its particles are done): sum the
+   windows that hold the particle, add wall contacts and gravity, kick ``v += F/m dt``,
    drift ``x += v dt``; kinematic particles (bars, roughness) follow their wall rigidly;
-3. walls move with their prescribed or servo velocity (the servo acts on the wall force of
-   the previous step).
+3. walls move with their velocity.
 
 Each particle is tested only against the walls of its list (``wall_start``/``wall_partner``,
 built at each rebuild by :mod:`shearlab.engine.wall_list`), whose slots also hold the
@@ -75,6 +76,14 @@ N_CHUNK_STATS = 11
 # the buffer row particle i of the window would have at i = 0 (the window's first row minus
 # the chunk's first particle), so that particle i's row is ``row0 + i``
 WINDOW_REACH, WINDOW_ROW0 = range(2)
+# the chunk counter array: [0] the next pair chunk, [8] the next per-particle chunk, and from
+# CHUNK_DONE on, every 8th entry (a cache line each) chunk c's "pairs done" flag
+CHUNK_DONE = 16
+
+
+def chunk_counter_size(chunks: int) -> int:
+    """Entries of the chunk counter array for ``chunks`` chunks (see ``CHUNK_DONE``)."""
+    return CHUNK_DONE + 8 * chunks
 
 # wall servo columns: active (0/1), target compressive force (N), gain (m/s/N), max speed
 # (m/s), integral time (s; 0 = proportional only), integral of the force error (N s),
@@ -323,20 +332,9 @@ def advance_kernel(
         kick = dt
         if step == 0 and kick_first != 1.0:
             kick = dt * kick_first
-        # ---- 1. pair forces ---------------------------------------------------------
-        chunk_counter[0] = 0
-        for _worker in prange(workers):
-            while True:
-                c = fetch_add(chunk_counter, 0, 1)
-                if c >= n_chunks:
-                    break
-                pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start, partner,
-                           shift, hist, in_contact, params, dt, periodic_length, chunk_bounds,
-                           chunk_window, force_buffer, chunk_stats, scratch, scratch_index,
-                           hertz, mepa, adhesive, tangential, rolling, periodic, ledger)
-
-        # new wall states (used by the kinematic particles' positions at t + dt)
-        # servo velocity from the previous step's measured force
+        # new wall states (used by the walls' contacts and the kinematic particles' positions
+        # at t + dt in the per-particle pass; the pair forces do not read them): the servo
+        # velocity from the previous step's measured force
         for w in range(n_walls):
             if wall_servo[w, SERVO_ACTIVE] > 0.0:
                 nxw = wall_normal[w, 0]
@@ -363,13 +361,36 @@ def advance_kernel(
                 wall_vel[w, 1] = v * nyw
                 wall_vel[w, 2] = v * nzw
 
-        # ---- 2. per particle: walls, gravity, kick, drift ------------------------------
+        # ---- 1. pair forces, 2. per particle: one parallel region -----------------------
+        # A chunk's per-particle pass waits only for the chunks whose pairs reach its
+        # particles (its own and the few before it), not for all of them: a thread that
+        # runs out of pair chunks goes on with the first per-particle chunks while the other
+        # finishes its last pair chunk, and a step has one fork and join instead of two.
+        chunk_counter[0] = 0
         chunk_counter[8] = 0
+        for c in range(n_chunks):
+            chunk_counter[CHUNK_DONE + 8 * c] = 0
         for _worker in prange(workers):
+            while True:
+                c = fetch_add(chunk_counter, 0, 1)
+                if c >= n_chunks:
+                    break
+                pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start, partner,
+                           shift, hist, in_contact, params, dt, periodic_length, chunk_bounds,
+                           chunk_window, force_buffer, chunk_stats, scratch, scratch_index,
+                           hertz, mepa, adhesive, tangential, rolling, periodic, ledger)
+                fetch_add(chunk_counter, CHUNK_DONE + 8 * c, 1)  # release: its window is written
+            # a worker gets here only when every pair chunk has been taken by a running worker,
+            # and a pair chunk never waits: the waits below always end
             while True:
                 c = fetch_add(chunk_counter, 8, 1)
                 if c >= n_chunks:
                     break
+                first = chunk_bounds[c]
+                for b in range(c + 1):  # the chunks whose pairs read or write this chunk's particles
+                    if chunk_window[b, WINDOW_REACH] > first:
+                        while fetch_add(chunk_counter, CHUNK_DONE + 8 * b, 0) == 0:
+                            pass
                 max_ratio = chunk_stats[c, C_MAX_RATIO]
                 contacts = chunk_stats[c, C_CONTACTS]
                 max_disp_sq = 0.0

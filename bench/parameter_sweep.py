@@ -76,11 +76,37 @@ def authority(table: pd.DataFrame, parameter: str) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def inverse(table: pd.DataFrame, parameter: str, output: str, target: float) -> dict:
+    """Where the fitted line of ``output`` meets ``target``: the parameter value (card units)
+    with a 95 % interval from the line's own uncertainty (delta method on the intercept and
+    slope of the least-squares fit, t quantile with n − 2 degrees of freedom). A surrogate
+    for the calibration's first guess, not a calibration: it assumes the line holds between
+    the swept values and says so by flagging a value outside them."""
+    values = table[parameter].to_numpy(dtype=float)
+    log = PARAMETERS[parameter][2] == "log"
+    x = np.log10(values) if log else values
+    y = table[output].to_numpy(dtype=float)
+    ok = np.isfinite(y)
+    x, y = x[ok], y[ok]
+    (slope, intercept), cov = np.polyfit(x, y, 1, cov=True)
+    at = (target - intercept) / slope
+    # d at / d intercept = -1/slope, d at / d slope = -(target - intercept)/slope² = -at/slope
+    grad = np.array([-at / slope, -1.0 / slope])
+    sd = math.sqrt(float(grad @ cov @ grad))
+    half = stats.t.ppf(0.975, len(x) - 2) * sd
+    low, high = at - half, at + half
+    back = (lambda u: 10.0 ** u) if log else (lambda u: u)
+    return {"output": output, "target": target, "value": back(at), "low": back(low), "high": back(high),
+            "inside_sweep": bool(x.min() <= at <= x.max()), "runs": int(len(x))}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("runs", nargs="+", type=Path)
     parser.add_argument("--parameter", choices=sorted(PARAMETERS), required=True)
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--target", default=None, help="OUTPUT=VALUE, e.g. phi_lin_deg=46.7: the parameter "
+                                                       "value where the fitted line meets it (printed last)")
     args = parser.parse_args()
     name = args.parameter
     per = "per decade of" if PARAMETERS[name][2] == "log" else "per unit of"
@@ -110,6 +136,15 @@ def main() -> None:
     best = power.loc[power["authority"].idxmax()]
     print(f"{name} governs {best.output} most: authority {best.authority:.2f} "
           f"(change {best.change_over_range:+.3g} over the range against a seed sd of {best.seed_sd:.3g})")
+    if args.target:
+        output, _, value = args.target.partition("=")
+        if output not in SWEPT or not value:
+            parser.error(f"--target {args.target}: allowed OUTPUT=VALUE with OUTPUT one of {', '.join(SWEPT)}")
+        est = inverse(table, name, output, float(value))
+        (args.out / f"{name}_for_{output}.json").write_text(json.dumps(est, indent=1) + "\n")
+        where = "inside" if est["inside_sweep"] else "OUTSIDE (an extrapolation)"
+        print(f"{output} = {est['target']:g} at {name} = {est['value']:.3g} [95 %: {est['low']:.3g}, "
+              f"{est['high']:.3g}], {where} the swept range, from {est['runs']} runs")
 
 
 if __name__ == "__main__":

@@ -9,8 +9,9 @@ here; a path to any such file works too. Knobs (units in the keys):
   (REFERENCES §1 closed forms), depends only on the ratios k_adh/k1 and k2/k1, so a uniform
   scaling keeps the pull-off force per contact for the same load; only overlaps grow, as
   ``scale^(-1/n)`` (the rule of Thakur, Ooi & Ahmadian 2016 for stiffness-scaled adhesive
-  models: keep the force scale, not the stiffness). Whether the yield locus survives it is
-  measured by ``shearlab study``, not assumed;
+  models: keep the force scale, not the stiffness). A card's plastic limit φf (an overlap)
+  becomes ``φf scale^(-1/n)`` for the same reason (``Material.with_stiffness_scale``).
+  Whether the yield locus survives it is measured by ``shearlab study``, not assumed;
 * ``shear_velocity_mm_s``: the bottom ring's speed at r_m; the run reports the inertial
   number it gives;
 * ``dt_safety``: the time step as a fraction of the stable limit;

@@ -27,7 +27,7 @@ Card layout (every key, unit, default and range: :data:`SCHEMA`, or ``schema_row
     contact:              law (mepa | hertz | linear), restitution, static_friction,
                           rolling_friction, rolling_damping, friction_load,
                           mepa: n, k1_n_per_m_pow_n, k2_n_per_m_pow_n, k_adh_n_per_m_pow_n,
-                                kappa_t, filling_adhesion_fraction
+                                kappa_t, filling_adhesion_fraction, plastic_limit_fraction
                           linear: kn_n_per_m, kt_n_per_m, kappa_t
     walls:                wall_friction, base_friction, rolling_friction, adhesion_fraction,
                           (hertz only) youngs_modulus_gpa, poisson_ratio
@@ -64,6 +64,12 @@ Choices (the seed, del Cid & Mustoe, leaves these open; each is a default a card
   and rolling. ``elastic`` is Luding's ``N = max(0, f_hys + k_adh δ^n)``
   (``../shared/REFERENCES.md`` §1.5); ``hysteretic`` is the seed's eq. (6),
   ``f_t <= μs f_hys``; ``total`` is ``|fn|`` (LIGGGHTS, Yade). Walls take the card's choice.
+* **Plastic limit** ``plastic_limit_fraction`` φf (default 0: none, the seed's law): MEPA's
+  plastic overlap grows with every new maximum of a contact's overlap, and with it the
+  pull-off force the contact holds. Luding (2008) caps it, ``δp <= φf 2R*`` (his φf, Yade's
+  ``LudingPhys.DeltPNull``); past the cap the contact is elastic on its k2 line
+  (``shearlab/engine/laws.py``, ``plastic_overlap``). Not in the seed; offered because the
+  moist ore's presheared beds harden while their contacts' δmax grows (README).
 * **Tangential stiffness** ``k_t = κ n k1 δmax^(n-1)`` with ``kappa_t`` (κ, default 1) —
   κ = 1 is the seed's "k_t = k1" at n = 1 (``shearlab/engine/laws.py``, choice 6).
 * **Size distribution.** "±10 %" of the mean radius sets the truncation bounds
@@ -231,6 +237,9 @@ SCHEMA: tuple[KeySpec, ...] = (
     KeySpec("contact.friction_load", "friction_load", "choice", choices=tuple(FRICTION_LOADS), required=False,
             default="elastic", note="the load N of the Coulomb and rolling caps: elastic = max(0, f_hys + "
             "k_adh δ^n) (Luding), hysteretic = max(0, f_hys) (the seed's eq. 6), total = |fn| (LIGGGHTS)"),
+    KeySpec("contact.plastic_limit_fraction", "plastic_limit", low=0.0, high=1.0, high_open=True,
+            required=False, default=0.0, laws=_MEPA,
+            note="Luding's cap δp <= φf 2R* on the plastic overlap; 0 = none (the seed's law)"),
     KeySpec("contact.filling_adhesion_fraction", "filling_adhesion_fraction", low=0.0, high=1.0,
             required=False, default=1.0, laws=_MEPA, note="k_adh during filling = fraction × k_adh"),
     # walls
@@ -555,6 +564,7 @@ class Material:
     kappa_t: float = 1.0
     rolling_damping: float = 0.0
     friction_load: str = "elastic"
+    plastic_limit: float = 0.0
     filling_adhesion_fraction: float = 1.0
     wall_rolling_friction: float | None = None
     wall_adhesion_fraction: float = 0.0
@@ -673,7 +683,8 @@ class Material:
                       source=f"{self.card_path}: contact")
         if self.law == "mepa":
             return ContactLaw("mepa", k1=self.loading_stiffness, k2=self.unloading_stiffness,
-                              k_adh=self.k_adh, n=self.n, kappa_t=self.kappa_t, **common)
+                              k_adh=self.k_adh, n=self.n, kappa_t=self.kappa_t,
+                              plastic_limit=self.plastic_limit, **common)
         if self.law == "hertz":
             return ContactLaw("hertz", youngs_modulus=self.youngs_modulus, poisson_ratio=self.poisson_ratio,
                               **common)
@@ -688,12 +699,15 @@ class Material:
 
     def with_stiffness_scale(self, scale: float) -> "Material":
         """The card with k1, k2 and k_adh all × ``scale`` (the fidelity rule that keeps the
-        pull-off force per contact; see ``shearlab.fidelity``). Other laws are returned as
+        pull-off force per contact; see ``shearlab.fidelity``), and a plastic limit φf ×
+        ``scale^(-1/n)`` (which keeps the force at which it caps). Other laws are returned as
         they are."""
         if scale == 1.0 or self.law != "mepa":
             return self
+        # a plastic limit caps x_p = δp^n; the same capped pull-off force at stiffness × s
+        # needs x_p × 1/s, so φf × s^(-1/n)
         return self.with_(k1=self.loading_stiffness * scale, k2=self.unloading_stiffness * scale,
-                          k_adh=self.k_adh * scale)
+                          k_adh=self.k_adh * scale, plastic_limit=self.plastic_limit * scale ** (-1.0 / self.n))
 
     def wall_law(self, kind: str) -> ContactLaw:
         """The particle-wall law: ``'wall'`` (inner and outer cylinders) or ``'base'``/``'lid'``.
@@ -792,6 +806,7 @@ class Material:
             k_adh=self.k_adh if self.law == "mepa" else None,
             filling_k_adh=self.k_adh * self.filling_adhesion_fraction if self.law == "mepa" else None,
             friction_load=self.friction_load,
+            plastic_limit=self.plastic_limit if self.law == "mepa" else 0.0,
             radius_min=self.size_distribution.bounds[0], radius_max=self.size_distribution.bounds[1],
             radius_mean=self.size_distribution.mean_radius(), radius_std=self.size_distribution.std_radius(),
             particle_volume_mean=self.particle_volume_mean(), particle_mass_mean=self.particle_mass_mean(),
@@ -831,6 +846,7 @@ class DerivedValues:
     k_adh: float | None
     filling_k_adh: float | None
     friction_load: str
+    plastic_limit: float
     radius_min: float
     radius_max: float
     radius_mean: float
@@ -869,6 +885,10 @@ class DerivedValues:
                 f"Hertz coefficient of two mean spheres = {self.hertz_coefficient:.4g} N/m^1.5")
             add("k_adh / k2", self.k_adh / self.k2, "-")
             add("k_adh while filling", self.filling_k_adh, unit, "filling_adhesion_fraction x k_adh")
+            if self.plastic_limit:
+                add("plastic limit phi_f", self.plastic_limit, "-",
+                    "delta_p <= phi_f 2R* (Luding): at 2R* = r_mean, "
+                    f"{self.plastic_limit * self.radius_mean * 1e3:.3g} mm")
         add("friction load N (sliding and rolling caps)", self.friction_load, "-", FRICTION_LOAD_RULES[self.friction_load])
         add("radius range", f"{self.radius_min * 1e3:.4g} .. {self.radius_max * 1e3:.4g}", "mm")
         add("radius mean / std (sampled distribution)",
@@ -1059,6 +1079,10 @@ def _unit_suffix(key: str) -> str:
     return ""
 
 
+# number keys added after runs were checkpointed: left out of a card's dict at their default
+_ADDED_LATER = {"contact.plastic_limit_fraction"}
+
+
 def _card_dict(material: Material) -> dict:
     """Material → card dict (card units); optional values that are absent are left out."""
     card: dict[str, Any] = {}
@@ -1066,8 +1090,8 @@ def _card_dict(material: Material) -> dict:
     def put(spec: KeySpec, value: Any) -> None:
         if value is None or (spec.kind == "text" and value == ""):
             return
-        if spec.kind == "choice" and not spec.required and value == spec.default:
-            return  # a choice added at its default leaves the dict, and run identities, as before
+        if (spec.kind == "choice" or spec.path in _ADDED_LATER) and not spec.required and value == spec.default:
+            return  # a key added at its default leaves the dict, and run identities, as before
         if spec.kind == "number":
             value = _card_number(value, spec)
         elif spec.kind == "numbers":

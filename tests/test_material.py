@@ -343,6 +343,32 @@ def test_friction_load_reaches_particle_and_wall_laws():
     assert row and "hysteretic" in row[0] and "eq. 6" in row[0]
 
 
+def test_plastic_limit_reaches_the_laws_and_scales_with_the_stiffness():
+    """``contact.plastic_limit_fraction`` (Luding's φf; default 0, the seed's law) is the
+    particle law's and the wall laws' ``plastic_limit``; left out of the dict at 0 (old
+    runs' identities stay); the fidelity's stiffness scale s takes it to φf s^(-1/n)
+    (tests/engine/test_laws.py checks that this keeps the capped pull-off force);
+    ``--explain`` shows it; out of range names the key."""
+    from shearlab.engine.laws import PLASTIC_LIMIT
+    plain = Material.from_dict(card_dict())
+    assert plain.contact_law().plastic_limit == 0.0 and plain.contact_law().row()[PLASTIC_LIMIT] == 0.0
+    assert "plastic_limit_fraction" not in plain.to_dict()["contact"]
+    data = card_dict()
+    data["contact"]["plastic_limit_fraction"] = 0.02
+    material = Material.from_dict(data)
+    laws = [material.contact_law(), material.filling_contact_law(), material.wall_law("wall"),
+            material.wall_law("base")]
+    assert [law.plastic_limit for law in laws] == [0.02] * 4
+    assert laws[0].row()[PLASTIC_LIMIT] == 0.02
+    assert Material.from_dict(material.to_dict()) == material
+    assert material.with_stiffness_scale(0.1).plastic_limit == pytest.approx(0.02 * 0.1 ** (-1 / 1.5))
+    row = [line for line in material.derived().table().splitlines() if line.startswith("plastic limit")]
+    assert row and "Luding" in row[0]
+    data["contact"]["plastic_limit_fraction"] = 1.0
+    with pytest.raises(InputError, match="contact.plastic_limit_fraction = 1"):
+        Material.from_dict(data)
+
+
 # ---- derived values -----------------------------------------------------------------------------
 def test_k2_and_k1_derived_from_e_nu_r_when_absent():
     data = card_dict()

@@ -75,7 +75,8 @@ K_ADH = 14  # mepa: adhesive coefficient (N/m^n)
 HZ_GN = 15  # hertz: gamma_n = HZ_GN sqrt(m* s) (= ALPHA_N sqrt(HZ_KN))
 HZ_GT = 16  # hertz: gamma_t = HZ_GT sqrt(m* s) (= ALPHA_T sqrt(HZ_KT))
 FRICTION_LOAD = 17  # which load N caps friction and rolling: one of the LOAD_* codes below
-N_SLOTS = 18
+PLASTIC_LIMIT = 18  # mepa: Luding's plastic limit phi_f, delta_p <= phi_f 2 R* (0: none, the seed's law)
+N_SLOTS = 19
 
 NORMAL_LAWS = ("linear", "hertz", "mepa")
 
@@ -105,7 +106,7 @@ def param_tuple(params, row):
     return (params[row, 0], params[row, 1], params[row, 2], params[row, 3], params[row, 4],
             params[row, 5], params[row, 6], params[row, 7], params[row, 8], params[row, 9],
             params[row, 10], params[row, 11], params[row, 12], params[row, 13], params[row, 14],
-            params[row, 15], params[row, 16], params[row, 17])
+            params[row, 15], params[row, 16], params[row, 17], params[row, 18])
 
 
 @kernel
@@ -120,6 +121,24 @@ def power_n(delta, n):
         return delta * delta, delta
     x = delta**n
     return x, x / delta
+
+
+@kernel
+def plastic_overlap(p, x_max, r_eff):
+    """``x_p = δp^n`` of a MEPA contact with history ``x_max``: choice 1,
+    ``(1 - k1/k2) x_max``, capped at ``(φf 2R*)^n`` when the law has Luding's plastic limit
+    (``PLASTIC_LIMIT`` = φf > 0; Luding 2008, Granular Matter 10:235, his
+    ``δ0 <= φf 2a*``; Yade's ``LudingPhys.DeltPNull``). Past the cap the contact is elastic
+    on its k2 line: loading no longer adds plastic overlap, so the pull-off force a history
+    holds, ``k_adh k2 x_p/(k2 + k_adh)``, stops growing. Not in the seed (an open choice,
+    off by default)."""
+    x_p = (1.0 - p[K1] / p[K2]) * x_max
+    phi_f = p[PLASTIC_LIMIT]
+    if phi_f > 0.0:
+        cap, _ = power_n(phi_f * 2.0 * r_eff, p[N_EXP])
+        if x_p > cap:
+            x_p = cap
+    return x_p
 
 
 @kernel
@@ -149,8 +168,13 @@ def normal_force(p, delta, r_eff, m_eff, v_approach, x_max, d_max, hertz, mepa, 
             d_max = delta
             f = k1 * x
             k_branch = k1
+            if p[PLASTIC_LIMIT] > 0.0:
+                x_p = plastic_overlap(p, x_max, r_eff)
+                if x_p < (1.0 - k1 / k2) * x_max:  # past the limit: elastic on the k2 line
+                    f = k2 * (x - x_p)
+                    k_branch = k2
         else:
-            x_p = (1.0 - k1 / k2) * x_max  # choice 1
+            x_p = plastic_overlap(p, x_max, r_eff)  # choice 1 (and the plastic limit)
             f = k2 * (x - x_p)  # eq. (2)
             k_branch = k2
             f_adh = -k_adh * x  # eq. (3)
@@ -415,7 +439,7 @@ def contact_energy(p, delta, nx, ny, nz, r_eff, m_eff, inv_rolling_inertia, leve
     if mepa is not None:
         n = p[N_EXP]
         k2 = p[K2]
-        x_p_new = (1.0 - p[K1] / k2) * x_max
+        x_p_new = plastic_overlap(p, x_max, r_eff)
         elastic = mepa_stored_energy(k2, n, delta, x_p_new)
         if x_max != h_old[H_XMAX]:
             # the history moved (virgin loading, adhesive branch): plastic work = the
@@ -425,7 +449,7 @@ def contact_energy(p, delta, nx, ny, nz, r_eff, m_eff, inv_rolling_inertia, leve
             d_old = delta + vn * dt
             if d_old < 0.0:
                 d_old = 0.0
-            x_p_old = (1.0 - p[K1] / k2) * h_old[H_XMAX]
+            x_p_old = plastic_overlap(p, h_old[H_XMAX], r_eff)
             f_old = 0.0
             e_old = 0.0
             if h_old[H_XMAX] > 0.0:
@@ -576,7 +600,9 @@ class ContactLaw:
       of this material, or of this material against a wall with ``wall_youngs_modulus`` and
       ``wall_poisson_ratio``; Mindlin tangential stiffness ``8 G* sqrt(R* δ)``).
     * mepa: ``k1``, ``k2``, ``k_adh`` (N/m^n), ``n`` (>= 1); ``kappa_t`` gives
-      ``k_t = κ n k1 δmax^(n-1)`` (κ = 1 is the seed's ``k_t = k1``).
+      ``k_t = κ n k1 δmax^(n-1)`` (κ = 1 is the seed's ``k_t = k1``); ``plastic_limit``
+      φf (0, the default, is the seed's law): Luding's cap ``δp <= φf 2R*`` on the plastic
+      overlap (:func:`plastic_overlap`).
     * all: ``restitution`` (0 < e <= 1; e = 1 is undamped), ``mu_s`` (sliding friction),
       ``mu_r`` (rolling friction), ``rolling_damping`` (η_r of the type C dashpot);
       ``friction_load``: the load N of the Coulomb and rolling caps: ``'elastic'`` (choice 5,
@@ -604,6 +630,7 @@ class ContactLaw:
     mu_r: float = 0.0
     rolling_damping: float = 0.0
     friction_load: str = "elastic"
+    plastic_limit: float = 0.0
     source: str = field(default="contact law", compare=False)
 
     def __post_init__(self) -> None:
@@ -645,6 +672,8 @@ class ContactLaw:
                 self._fail("n", self.n, "a number >= 1")
             if not (np.isfinite(self.k_adh) and self.k_adh >= 0.0):
                 self._fail("k_adh", self.k_adh, "a finite number >= 0")
+            if not (np.isfinite(self.plastic_limit) and 0.0 <= self.plastic_limit < 1.0):
+                self._fail("plastic_limit", self.plastic_limit, "0 <= phi_f < 1 (0: no limit)")
         if not (0.0 < self.restitution <= 1.0):
             self._fail("restitution", self.restitution, "0 < e <= 1")
         if self.friction_load not in FRICTION_LOADS:
@@ -706,6 +735,7 @@ class ContactLaw:
             p[K1] = self.k1
             p[K2] = self.k2
             p[K_ADH] = self.k_adh
+            p[PLASTIC_LIMIT] = self.plastic_limit
         return p
 
     def force_at(self, delta: float, r_eff: float) -> float:

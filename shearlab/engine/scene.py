@@ -589,10 +589,13 @@ class Scene:
     def __setstate__(self, state: dict) -> None:
         """Unpickle, reading a scene saved before the per-particle wall lists: its history
         (slot ``i * n_walls + w``) is that of a list holding every wall for every particle,
-        which the next rebuild prunes."""
+        which the next rebuild prunes; and one saved before the law's last slots (the plastic
+        limit): they take their off value, 0."""
         self.__dict__.update(state)
         if "wall_start" not in state:
             self.wall_start, self.wall_partner = dense_wall_list(self.n, len(self.walls))
+        if self.params.shape[1] < N_SLOTS:  # saved before a law slot was added: its default, 0
+            self.params = np.hstack([self.params, np.zeros((self.params.shape[0], N_SLOTS - self.params.shape[1]))])
 
     def contact_pairs(self) -> pd.DataFrame:
         """The particle pairs in contact now (caller's order): ``i``, ``j``, ``overlap_m`` and

@@ -70,6 +70,62 @@ def test_mepa_branches_are_bounded(n):
                                rtol=1e-9, atol=1e-9 * K1 * x.max())
 
 
+R_EFF = 1e-3  # m: 2R* = 2 mm
+PHI_F = 5e-4  # plastic limit: δp <= φf 2R* = 1e-6 m
+
+
+@pytest.mark.parametrize("n", [1.0, 1.5])
+def test_mepa_plastic_limit_caps_the_plastic_overlap_and_the_pull_off(n):
+    """Luding's plastic limit (``plastic_limit`` φf; not in the seed): x_p = min((1 - k1/k2)
+    x_max, (φf 2R*)^n). Closed forms: virgin loading k1 x up to x* = x_p*/(1 - k1/k2), then
+    the k2 line k2 (x - x_p*), continuous at x*; unloading from any δmax beyond x* crosses
+    zero at δp* = φf 2R* and pulls off at x_min = k2 x_p*/(k2 + k_adh) with -k_adh x_min,
+    the same for every δmax. Without the limit δp and the pull-off grow with δmax."""
+    d_p_cap = PHI_F * 2 * R_EFF
+    x_p_cap = d_p_cap**n
+    x_star = x_p_cap / (1 - K1 / K2)
+    x_min = K2 * x_p_cap / (K2 + K_ADH)
+    pull_offs = {}
+    for d_max in (3e-6, 6e-6):  # both past δ* (1.25e-6 at n = 1, 1.16e-6 at n = 3/2)
+        path = ramp(0.0, d_max, 0.0, steps=20000)[1:]
+        df = trace_contact("mepa", mepa(n, plastic_limit=PHI_F), path, r_eff=R_EFF)
+        x = df.delta.values**n
+        load = df.iloc[: np.argmax(df.delta.values) + 1]
+        xl = load.delta.values**n
+        expected = np.where(xl <= x_star, K1 * xl, K2 * (xl - x_p_cap))
+        np.testing.assert_allclose(load.fn.values, expected, rtol=1e-9, atol=1e-12 * K2 * x.max())
+        unload = df.iloc[np.argmax(df.delta.values):]
+        crossing = unload.delta.values[np.argmax(unload.fn.values < 0)]
+        assert crossing == pytest.approx(d_p_cap, rel=1e-3)
+        i_min = np.argmin(unload.fn.values)
+        assert unload.delta.values[i_min] ** n == pytest.approx(x_min, rel=2e-3)
+        pull_offs[d_max] = unload.fn.values[i_min]
+        assert pull_offs[d_max] == pytest.approx(-K_ADH * x_min, rel=2e-3)
+        # the seed's law on the same path: δp = (1 - k1/k2)^(1/n) δmax, far past the cap
+        free = trace_contact("mepa", mepa(n), path, r_eff=R_EFF)
+        crossing_free = free.delta.values[np.argmax(free.delta.values)
+                                          + np.argmax(free.fn.values[np.argmax(free.delta.values):] < 0)]
+        assert crossing_free == pytest.approx(0.8 ** (1 / n) * d_max, rel=1e-3)
+    assert pull_offs[3e-6] == pytest.approx(pull_offs[6e-6], rel=2e-3)
+
+
+@pytest.mark.parametrize("n", [1.0, 1.5])
+def test_mepa_plastic_limit_keeps_its_force_under_stiffness_scaling(n):
+    """The fidelity rule scales k1, k2, k_adh by s; a plastic limit φf × s^(-1/n) keeps the
+    capped pull-off force (``Material.with_stiffness_scale``'s rule): traced on the same
+    forces, the pull-offs of the law and of the law at s = 0.1 agree."""
+    s = 0.1
+    pull = []
+    for scale in (1.0, s):
+        law = ContactLaw("mepa", k1=K1 * scale, k2=K2 * scale, k_adh=K_ADH * scale, n=n,
+                         plastic_limit=PHI_F * scale ** (-1.0 / n))
+        d_max = 4e-6 * scale ** (-1.0 / n)  # the same peak force on the virgin line
+        path = ramp(0.0, d_max, 0.0, steps=20000)[1:]
+        pull.append(trace_contact(law, overlaps=path, r_eff=R_EFF).fn.min())
+    assert pull[1] == pytest.approx(pull[0], rel=3e-3)
+    assert pull[0] == pytest.approx(-K_ADH * K2 * (PHI_F * 2 * R_EFF) ** n / (K2 + K_ADH), rel=3e-3)
+
+
 @pytest.mark.parametrize("n", [1.0, 1.5])
 def test_mepa_adhesive_branch_history_follows_the_point(n):
     """Choice 3: on the adhesive branch x_max = x (k2 + k_adh)/(k2 - k1); a reload from
@@ -255,6 +311,8 @@ def test_linear_law_and_damping_at_speed():
         ("mepa", {"k1": 5e8, "k2": 1e8, "n": 1.5}, "k2"),
         ("mepa", {"k1": 5e8, "k2": 1e9, "n": 0.5}, "n"),
         ("mepa", {"k1": -1.0, "k2": 1e9, "n": 1.5}, "k1"),
+        ("mepa", {"k1": 5e8, "k2": 1e9, "n": 1.5, "plastic_limit": 1.0}, "plastic_limit"),
+        ("mepa", {"k1": 5e8, "k2": 1e9, "n": 1.5, "plastic_limit": -0.01}, "plastic_limit"),
         ("linear", {"kn": 1e6, "restitution": 0.0}, "restitution"),
         ("hertz", {"youngs_modulus": 1e9, "poisson_ratio": 0.7}, "poisson_ratio"),
         ("spring", {}, "normal"),
@@ -263,3 +321,27 @@ def test_linear_law_and_damping_at_speed():
 def test_bad_law_parameters_name_the_field(law, params, field):
     with pytest.raises(InputError, match=field):
         ContactLaw(law, **params)
+
+
+def test_a_scene_saved_before_the_plastic_limit_slot_runs_as_the_seeds_law():
+    """A checkpoint's scene pickled when a law row had 18 slots (before ``PLASTIC_LIMIT``)
+    unpickles with the slot at 0 (no limit) and steps as the same scene built now."""
+    import pickle
+
+    from shearlab.engine import Scene, plane
+    from shearlab.engine.laws import N_SLOTS, PLASTIC_LIMIT
+
+    law = ContactLaw("mepa", k1=K1 * 1e-3, k2=K2 * 1e-3, k_adh=K_ADH * 1e-3, n=1.5, restitution=0.5, mu_s=0.3)
+    pos = [[0.0, 0.0, 1.0e-3], [0.0, 0.0, 2.99e-3], [0.5e-3, 0.0, 5.0e-3]]
+
+    def scene():
+        return Scene(radius=[1e-3] * 3, pos=pos, density=2500.0, law=law, walls=[plane((0, 0, 0), (0, 0, 1))])
+
+    now = scene()
+    old = scene()
+    old.params = old.params[:, :PLASTIC_LIMIT].copy()  # what a scene of the 18-slot code held
+    restored = pickle.loads(pickle.dumps(old))
+    assert restored.params.shape[1] == N_SLOTS and np.all(restored.params[:, PLASTIC_LIMIT] == 0.0)
+    now.advance(500)
+    restored.advance(500)
+    np.testing.assert_array_equal(restored.pos, now.pos)

@@ -102,6 +102,21 @@ def test_mepa_plastic_loss_of_a_head_on_impact_is_ludings():
     assert parts["plastic"] == pytest.approx(lost, rel=2e-3)
 
 
+def test_mepa_plastic_loss_past_the_plastic_limit_stops_growing():
+    """n = 1, no damping: with Luding's plastic limit (δp <= φf 2R*, here 8e-7 m) the
+    contact loads on k1 to δ* = δp*/(1 - k1/k2), then elastically on the k2 line; the
+    plastic loss is k1 δ*² (1 - k1/k2)/2 whatever the impact speed (the seed's law loses
+    (1 - k1/k2) of it), and the ledger books it, to 0.5 %."""
+    k1, k2, phi_f = 1e6, 4e6, 8e-4
+    d_star = phi_f * 1e-3 / (1 - k1 / k2)  # 2R* = r = 1 mm
+    expected = 0.5 * k1 * d_star**2 * (1 - k1 / k2)
+    law = ContactLaw("mepa", k1=k1, k2=k2, n=1.0, restitution=1.0, mu_s=0.3, plastic_limit=phi_f)
+    for speed in (0.5, 1.0):  # δmax 2.3e-6 and 3.6e-6 m, both past δ* = 1.07e-6 m
+        lost, parts, _ = _collide(law, 5e-8, offset=0.0, spin=0.0, sideways=0.0, speed=speed)
+        assert lost == pytest.approx(expected, rel=5e-3)
+        assert parts["plastic"] == pytest.approx(lost, rel=5e-3)
+
+
 def test_balance_needs_a_ledger_scene():
     scene = Scene(radius=[1e-3], pos=[[0, 0, 2e-3]], density=2500.0, law=LAWS["linear"],
                   walls=[plane((0, 0, 0), (0, 0, 1))])

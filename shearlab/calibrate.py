@@ -68,6 +68,8 @@ PARAMETERS = {
     "k_adh": ("k_adh", "contact.k_adh_n_per_m_pow_n", "log", None),
     "mu_r": ("mu_r", "contact.rolling_friction", "linear", (0.0, 1.0)),
     "mu_s": ("mu_s", "contact.static_friction", "linear", (0.05, 1.5)),
+    # Luding's plastic limit φf (not in the seed; laws.plastic_overlap), at the card's stiffness
+    "phi_f": ("plastic_limit", "contact.plastic_limit_fraction", "log", (1e-4, 1e-2)),
 }
 K_ADH_RANGE = 10.0  # default k_adh bounds: card value / 10 … × 10
 OUTPUTS = {"phi_lin_deg": "φlin [°]", "phi_e_deg": "φe [°]", "tau_c_kpa": "τc [kPa]", "rho_b_kg_m3": "ρb [kg/m³]"}
@@ -185,8 +187,8 @@ def parameters_for(material: Material, names: list[str], bounds: dict | None = N
         if name not in PARAMETERS:
             raise InputError(f"--parameters {name}: unknown; allowed {', '.join(PARAMETERS)}")
         attribute, key, _, default = PARAMETERS[name]
-        if name == "k_adh" and material.law != "mepa":
-            raise InputError(f"{material.card_path}: contact.law = {material.law}: k_adh is calibrated only "
+        if name in ("k_adh", "phi_f") and material.law != "mepa":
+            raise InputError(f"{material.card_path}: contact.law = {material.law}: {name} is calibrated only "
                              f"for the mepa law")
         if name in bounds:
             low, high = bounds[name]

@@ -16,11 +16,11 @@ def calibrate_command(
     card: Path = typer.Argument(..., help="material card (YAML)"),
     target: str = typer.Option(..., help="laboratory CSV (shearlab evaluate format) or values: "
                                          "phi_lin_deg=46.7[,phi_e_deg=…,tau_c_kpa=…,rho_b_kg_m3=…,sigma_pre_kpa=…]"),
-    parameters: str = typer.Option("k_adh", help="parameters to search: k_adh, mu_r, mu_s (comma separated)"),
+    parameters: str = typer.Option("k_adh", help="parameters to search: k_adh, mu_r, mu_s, phi_f (Luding's plastic limit) (comma separated)"),
     match: str = typer.Option(None, help="outputs to match (default: all the target gives): "
                                          "phi_lin_deg, phi_e_deg, tau_c_kpa, rho_b_kg_m3"),
     bounds: str = typer.Option(None, help="search bounds in card units, e.g. k_adh=1e8:2e9,mu_r=0:0.6 "
-                                          "(default: k_adh card/10 … ×10, mu_r 0 … 1, mu_s 0.05 … 1.5)"),
+                                          "(default: k_adh card/10 … ×10, mu_r 0 … 1, mu_s 0.05 … 1.5, phi_f 1e-4 … 1e-2)"),
     fidelity: str = typer.Option("quick", help="quick, standard, fine, or a fidelity YAML file"),
     protocol: Path = typer.Option(DEFAULT_PROTOCOL, help="protocol file (YAML)"),
     sigma_pre_kpa: float = typer.Option(None, help="consolidation stress (default: the target's, else the card's)"),

@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from shearlab.calibrate import (
+    PARAMETERS,
     CalibrationTarget,
     Parameter,
     _parameter_uncertainty,
@@ -169,7 +170,12 @@ def test_parameters_and_bounds_are_checked(test_material):
     (k,) = parameters_for(m, ["k_adh"])
     assert (k.low, k.high) == pytest.approx((m.k_adh / 10, m.k_adh * 10))
     assert parameters_for(m, ["mu_r"], parse_bounds("mu_r=0:0.6"))[0].high == 0.6
-    with pytest.raises(InputError, match="unknown; allowed k_adh, mu_r, mu_s"):
+    # Luding's plastic limit φf: a log coordinate over 1e-4 … 1e-2 by default, onto the card key
+    (f,) = parameters_for(m, ["phi_f"])
+    assert (f.low, f.high) == (1e-4, 1e-2) and f.value(0.5) == pytest.approx(1e-3)
+    capped = m.with_(**{PARAMETERS["phi_f"][0]: f.value(0.5)})
+    assert capped.to_dict()["contact"]["plastic_limit_fraction"] == pytest.approx(1e-3)
+    with pytest.raises(InputError, match="unknown; allowed k_adh, mu_r, mu_s, phi_f"):
         parameters_for(m, ["k_ad"])
     with pytest.raises(InputError, match="LOW < HIGH"):
         parameters_for(m, ["k_adh"], {"k_adh": (0.0, 1e8)})

@@ -124,6 +124,12 @@ def power_n(delta, n):
 
 
 @kernel
+def plastic_cap(p, r_eff):
+    """The plastic limit's cap on ``x_p``: ``(φf 2R*)^n`` (``PLASTIC_LIMIT`` = φf > 0)."""
+    return power_n(p[PLASTIC_LIMIT] * 2.0 * r_eff, p[N_EXP])[0]
+
+
+@kernel
 def plastic_overlap(p, x_max, r_eff):
     """``x_p = δp^n`` of a MEPA contact with history ``x_max``: choice 1,
     ``(1 - k1/k2) x_max``, capped at ``(φf 2R*)^n`` when the law has Luding's plastic limit
@@ -133,11 +139,8 @@ def plastic_overlap(p, x_max, r_eff):
     holds, ``k_adh k2 x_p/(k2 + k_adh)``, stops growing. Not in the seed (an open choice,
     off by default)."""
     x_p = (1.0 - p[K1] / p[K2]) * x_max
-    phi_f = p[PLASTIC_LIMIT]
-    if phi_f > 0.0:
-        cap, _ = power_n(phi_f * 2.0 * r_eff, p[N_EXP])
-        if x_p > cap:
-            x_p = cap
+    if p[PLASTIC_LIMIT] > 0.0:
+        x_p = min(x_p, plastic_cap(p, r_eff))
     return x_p
 
 
@@ -170,14 +173,14 @@ def normal_force(p, delta, r_eff, m_eff, v_approach, x_max, d_max, hertz, mepa, 
             f = k1 * x
             k_branch = k1
             if limited:
-                x_p = plastic_overlap(p, x_max, r_eff)
-                if x_p < (1.0 - k1 / k2) * x_max:  # past the limit: elastic on the k2 line
-                    f = k2 * (x - x_p)
+                cap = plastic_cap(p, r_eff)
+                if (1.0 - k1 / k2) * x_max > cap:  # past the limit: elastic on the k2 line
+                    f = k2 * (x - cap)
                     k_branch = k2
         else:
             x_p = (1.0 - k1 / k2) * x_max  # choice 1
             if limited:
-                x_p = plastic_overlap(p, x_max, r_eff)
+                x_p = min(x_p, plastic_cap(p, r_eff))
             f = k2 * (x - x_p)  # eq. (2)
             k_branch = k2
             f_adh = -k_adh * x  # eq. (3)

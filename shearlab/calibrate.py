@@ -31,7 +31,9 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   calibrated outputs are reported as the mean and spread over all the final point's seeds,
   and each parameter's uncertainty is the spread of the search's mean (the single-run spread
   / √search_replicas) divided by the output's slope against the parameter (least squares
-  over the evaluations nearest the optimum). A target within the replica spread but outside
+  over the evaluations nearest the optimum). Where the card's value meets the target at once,
+  the search has no slope: one probe run per parameter (``slope_probe``, the step the search
+  would take next, a quarter of the bounds) supplies it. A target within the replica spread but outside
   the tolerance is reported as such. A spread from few seeds is itself uncertain (from 2
   seeds, by a factor of ~10 at 95 %): quote the uncertainty from ``--replicas 3`` or more.
   Where the noise is as large as the tolerance, a one-seed search may stop at a run that met
@@ -72,6 +74,7 @@ PARAMETERS = {
     "phi_f": ("plastic_limit", "contact.plastic_limit_fraction", "log", (1e-4, 1e-2)),
 }
 K_ADH_RANGE = 10.0  # default k_adh bounds: card value / 10 … × 10
+SLOPE_STEP = 0.25  # the search's first step and the slope probe's, in the unit coordinate
 OUTPUTS = {"phi_lin_deg": "φlin [°]", "phi_e_deg": "φe [°]", "tau_c_kpa": "τc [kPa]", "rho_b_kg_m3": "ρb [kg/m³]"}
 TARGET_RANGES = {"phi_lin_deg": (0.0, 90.0), "phi_e_deg": (0.0, 90.0), "tau_c_kpa": (0.0, 1e4),
                  "rho_b_kg_m3": (0.0, 3e4)}  # allowed target values [low, high)
@@ -264,7 +267,7 @@ def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, 
 def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarget, parameters: list[Parameter],
               fidelity: Fidelity, *, out: str | Path, angle_deg: float = 1.0, relative: float = 0.10,
               max_evaluations: int = 10, replicas: int = 2, seed: int = 1, jobs: int = 1,
-              search_replicas: int = 1, progress=None) -> CalibrationResult:
+              search_replicas: int = 1, slope_probe: bool = True, progress=None) -> CalibrationResult:
     """Search ``parameters`` until the test's locus reproduces ``target`` (module docstring)."""
     from shearlab.run import run_test
 
@@ -349,7 +352,16 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     spread = {n: float(reps[n].std(ddof=1)) if len(reps) > 1 else float("nan") for n in OUTPUTS}
     # the search matched a mean over search_replicas seeds: its spread is the runs' / √n
     spread_of_point = {n: v / math.sqrt(search_replicas) for n, v in spread.items()}
-    unique_points = list({_key({p.name: r[p.name] for p in parameters}): r for r in points}.values())
+    unique = lambda: list({_key({p.name: r[p.name] for p in parameters}): r for r in points}.values())
+    search_points = len(unique())
+    if slope_probe and converged and search_points < len(parameters) + 1:
+        # the search stopped before it saw the response's slope (the card's value met the
+        # target): one probe per parameter, the step the search's second run would take
+        for k, p in enumerate(parameters):
+            u = [q.coordinate(final[q.name]) for q in parameters]
+            u[k] += SLOPE_STEP if u[k] <= 1.0 - SLOPE_STEP else -SLOPE_STEP
+            evaluate_point(values_of(u), seed, "slope")
+    unique_points = unique()
     uncertainty = _parameter_uncertainty(pd.DataFrame(unique_points), parameters, final, target,
                                          spread_of_point)
     mean = {n: float(reps[n].mean()) for n in OUTPUTS}
@@ -366,7 +378,8 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
                                 "uncertainty": uncertainty[p.name], "bounds": [p.low, p.high]}
                        for p in parameters},
         "converged": converged, "message": message, "search_seed": seed, "search_seeds": search_seeds,
-        "evaluations": len(unique_points), "runs": len({r["key"] for r in rows}),
+        "evaluations": search_points, "slope_probes": len(unique_points) - search_points,
+        "runs": len({r["key"] for r in rows}),
         "search_point": {n: best[n] for n in OUTPUTS},  # one seed, or the mean of the search's seeds
         "residuals_search": {n: best[f"r_{n}"] for n in target.values},
         "replicas": {n: {"mean": mean[n], "spread": spread[n]} for n in OUTPUTS},
@@ -399,7 +412,7 @@ def _root_search(evaluate, within, values_of, u0: float, target: CalibrationTarg
     if within(first) or max_evaluations < 2:
         return first, "the card's value meets the target" if within(first) else "one run only (--max-evaluations)"
     ua, fa = u0, residual(first)
-    ub = ua + (0.25 if ua <= 0.75 else -0.25)  # a quarter of the range towards the side with room
+    ub = ua + (SLOPE_STEP if ua <= 1.0 - SLOPE_STEP else -SLOPE_STEP)  # towards the side with room
     second = evaluate(values_of([ub]), seed, "search")
     history.append(second)
     fb = residual(second)

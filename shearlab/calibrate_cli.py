@@ -29,6 +29,9 @@ def calibrate_command(
     max_evaluations: int = typer.Option(10, help="most runs of the search"),
     replicas: int = typer.Option(2, help="more seeds run at the final point"),
     search_replicas: int = typer.Option(1, help="seeds averaged at every point of the search (noise / √n)"),
+    slope_probe: bool = typer.Option(True, help="when the card's value meets the target at once, run one "
+                                                "more point per parameter to measure the slope its "
+                                                "uncertainty needs"),
     seed: int = typer.Option(1, help="first seed of the search's runs"),
     jobs: int = typer.Option(1, help="parallel processes for the shear points of each run"),
     out: Path = typer.Option(None, help="output folder (default runs/calibrate-<card>)"),
@@ -70,7 +73,8 @@ def calibrate_command(
 
         result = calibrate(material, test, goal, searched, level, out=out, angle_deg=tolerance_deg,
                            relative=tolerance_rel, max_evaluations=max_evaluations, replicas=replicas,
-                           seed=seed, jobs=jobs, search_replicas=search_replicas, progress=progress)
+                           seed=seed, jobs=jobs, search_replicas=search_replicas, slope_probe=slope_probe,
+                           progress=progress)
     except InputError as error:
         _fail(str(error))
     except SimulationError as error:

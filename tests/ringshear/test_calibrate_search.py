@@ -261,3 +261,39 @@ def test_search_replicas_out_of_range_is_refused():
 
     with pytest.raises(InputError, match="--search-replicas = 0: allowed 1 … 10"):
         check_search_options(10, 2, 1.0, 0.1, search_replicas=0)
+
+
+def test_a_card_value_that_meets_the_target_gets_its_uncertainty_from_a_slope_probe(monkeypatch, tmp_path,
+                                                                                     test_material):
+    """The search stops at its first run; the probe, a quarter of the bounds away, measures
+    the slope that turns the replica spread into the parameter's uncertainty."""
+    from shearlab.calibrate import SLOPE_STEP, calibrate
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    offsets = {1: 1.6, 2: -1.2, 3: 0.4, 4: -0.8, 5: 0.3, 6: -0.3}  # seeds 1–4 average to 0
+    calls = _fake_runs(monkeypatch, offsets)
+    truth = 2e7
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(truth / 1e6)}, "synthetic")
+    start = test_material.with_(k_adh=truth)
+    params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    kwargs = dict(relative=0.01, replicas=2, seed=1, search_replicas=4)
+    bare = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "bare", slope_probe=False,
+                     **kwargs)
+    assert bare.converged and "meets the target" in bare.message
+    assert bare.uncertainty["k_adh"] is None and len(calls) == 6  # 4 search seeds + 2 replicas
+    calls.clear()
+    probed = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "probed", **kwargs)
+    assert probed.parameters["k_adh"] == pytest.approx(truth)  # the probe does not move the answer
+    probe_k = 1e6 * 1e3 ** (math.log(truth / 1e6) / math.log(1e3) + SLOPE_STEP)
+    slope_runs = probed.evaluations[probed.evaluations.role == "slope"]
+    assert sorted(slope_runs.seed) == [1, 2, 3, 4] and slope_runs.k_adh.to_numpy() == pytest.approx([probe_k] * 4)
+    assert probed.facts["evaluations"] == 1 and probed.facts["slope_probes"] == 1
+    tau = probed.facts["replicas"]["tau_c_kpa"]
+    slope_per_u = 4.0 * math.log10(1e9 / 1e6)
+    expected = tau["spread"] / 2.0 / slope_per_u * truth * math.log(1e9 / 1e6)
+    assert probed.uncertainty["k_adh"] == pytest.approx(expected, rel=1e-6)
+    # a restart reuses every finished run, the probe's included
+    calls.clear()
+    calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "probed", **kwargs)
+    assert calls == []

@@ -40,16 +40,31 @@ SWEPT = {"rho_b_kg_m3": "ρb [kg/m³]", "tau_c_kpa": "τc [kPa]", "phi_lin_deg":
 UNIT = {"k_adh": " [N/m^n]"}  # the frictions are dimensionless
 
 
+def parameter_value(folder: Path, facts: dict, parameter: str) -> float:
+    """The parameter as the run used it: its card as run (``run.json``'s ``card_values``); for
+    a run of ``shearlab calibrate`` written before runs kept that, its calibration's
+    ``evaluations.csv``; else the card file the run names."""
+    attribute = PARAMETERS[parameter][0]
+    if "card_values" in facts:
+        return getattr(Material.from_dict(facts["card_values"], source=f"{folder}/run.json"), attribute)
+    log = folder.parent.parent / "evaluations.csv"
+    if log.exists():
+        rows = pd.read_csv(log)
+        row = rows[rows.folder == f"{folder.parent.name}/{folder.name}"]
+        if len(row) == 1:
+            return float(row[parameter].iloc[0])
+    card = Path(facts["card"])
+    return getattr(Material.from_yaml(card if card.is_absolute() else ROOT / card), attribute)
+
+
 def sweep_table(run_dirs, parameter: str) -> pd.DataFrame:
     """One row per run: the parameter's value (card units, from its card), seed, wall time and
     the outputs."""
-    attribute = PARAMETERS[parameter][0]
     table = collect_replicas(run_dirs)
     values, wall = [], []
     for folder in map(Path, run_dirs):
         facts = json.loads((folder / "run.json").read_text())
-        card = Path(facts["card"])
-        values.append(getattr(Material.from_yaml(card if card.is_absolute() else ROOT / card), attribute))
+        values.append(parameter_value(folder, facts, parameter))
         wall.append(facts.get("wall_time_s", math.nan))
     table.insert(1, parameter, values)
     table.insert(2, "wall_time_s", wall)

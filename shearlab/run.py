@@ -390,6 +390,8 @@ def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wal
     facts = {
         "material": material.name,
         "card": material.card_path,
+        # the card as run (card units): calibrate and the API run changed copies of a card
+        "card_values": material.to_dict(),
         "test": test.to_dict(),
         "mode": {"astm": "ASTM D6773: re-preshear before every shear point",
                  "saved-preshear": "every shear point sheared from one saved presheared state "
@@ -551,8 +553,8 @@ def run_flow_function(test, material: Material, *, cell: RingShearCell | None = 
     if evaluable.any():
         evaluation = evaluate_test(points[evaluable][["locus", "kind", "sigma_kpa", "tau_kpa", "rho_b_kg_m3"]])
     facts = {
-        "material": material.name, "card": material.card_path, "test": test.to_dict(),
-        "mode": loci[0].facts["mode"], "fidelity": fidelity.to_dict(), "cell": cell.describe(),
+        "material": material.name, "card": material.card_path, "card_values": material.to_dict(),
+        "test": test.to_dict(), "mode": loci[0].facts["mode"], "fidelity": fidelity.to_dict(), "cell": cell.describe(),
         "seed": seed, "jobs": jobs, "wall_time_s": time.perf_counter() - t0,
         "loci_wall_time_sum_s": sum(r.facts["wall_time_s"] for r in loci),
         "loci": [{"sigma_pre_kpa": test.loci[k].sigma_pre_kpa, "wall_time_s": results[k].facts["wall_time_s"],

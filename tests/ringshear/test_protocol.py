@@ -12,6 +12,7 @@ from typer.testing import CliRunner
 
 from shearlab.cli import app
 from shearlab.errors import InputError
+from shearlab.material import Material
 from shearlab.protocol import YieldLocusTest, load_protocol
 from shearlab.run import CHECKPOINT
 
@@ -30,7 +31,6 @@ def test_astm_plan_represhears_before_every_point():
 
 
 def test_shipped_protocols_load(test_material):
-    from shearlab.material import Material
 
     ore = Material.from_yaml(ROOT / "materials" / "copper-ore-8mc.yaml")
     for name in ("astm-d6773.yaml", "saved-preshear.yaml", "demo.yaml"):
@@ -39,7 +39,7 @@ def test_shipped_protocols_load(test_material):
         assert all(0 < s < 38.7 for s in test.shear_stresses_kpa)
 
 
-def test_small_locus_stages_and_outputs(finished_run):
+def test_small_locus_stages_and_outputs(finished_run, test_material):
     result, out = finished_run
     kinds = [s.kind for s in result.stages]
     assert kinds == ["fill", "consolidate", "preshear", "unload", "shear", "unload", "shear", "unload", "shear"]
@@ -55,6 +55,9 @@ def test_small_locus_stages_and_outputs(finished_run):
     assert facts["particles"] == TEST_CELL.particle_count(result.material)
     assert facts["mode"].startswith("every shear point sheared from one saved")
     assert facts["steps"] > 0 and all(s["wall_time_s"] > 0 for s in facts["stages"])
+    # the card as run, in card units (calibrate runs changed copies of a card)
+    assert facts["card_values"] == json.loads(json.dumps(test_material.to_dict()))
+    assert Material.from_dict(facts["card_values"]).k_adh == test_material.k_adh
     assert (out / "snapshots" / "shear-3.vtk").exists()
     records = pd.read_csv(out / "records.csv")
     assert {"time_s", "sigma_kpa", "tau_kpa", "lid_height_mm", "rho_b_kg_m3",

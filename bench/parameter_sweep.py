@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from shearlab.analysis.replicas import collect_replicas  # noqa: E402
-from shearlab.calibrate import PARAMETERS  # noqa: E402
+from shearlab.calibrate import PARAMETERS, line_inverse  # noqa: E402
 from shearlab.material import Material  # noqa: E402
 
 SWEPT = {"rho_b_kg_m3": "ρb [kg/m³]", "tau_c_kpa": "τc [kPa]", "phi_lin_deg": "φlin [°]",
@@ -92,27 +92,13 @@ def authority(table: pd.DataFrame, parameter: str) -> pd.DataFrame:
 
 
 def inverse(table: pd.DataFrame, parameter: str, output: str, target: float) -> dict:
-    """Where the fitted line of ``output`` meets ``target``: the parameter value (card units)
-    with a 95 % interval from the line's own uncertainty (delta method on the intercept and
-    slope of the least-squares fit, t quantile with n − 2 degrees of freedom). A surrogate
-    for the calibration's first guess, not a calibration: it assumes the line holds between
-    the swept values and says so by flagging a value outside them."""
-    values = table[parameter].to_numpy(dtype=float)
-    log = PARAMETERS[parameter][2] == "log"
-    x = np.log10(values) if log else values
-    y = table[output].to_numpy(dtype=float)
-    ok = np.isfinite(y)
-    x, y = x[ok], y[ok]
-    (slope, intercept), cov = np.polyfit(x, y, 1, cov=True)
-    at = (target - intercept) / slope
-    # d at / d intercept = -1/slope, d at / d slope = -(target - intercept)/slope² = -at/slope
-    grad = np.array([-at / slope, -1.0 / slope])
-    sd = math.sqrt(float(grad @ cov @ grad))
-    half = stats.t.ppf(0.975, len(x) - 2) * sd
-    low, high = at - half, at + half
-    back = (lambda u: 10.0 ** u) if log else (lambda u: u)
-    return {"output": output, "target": target, "value": back(at), "low": back(low), "high": back(high),
-            "inside_sweep": bool(x.min() <= at <= x.max()), "runs": int(len(x))}
+    """Where the fitted line of ``output`` meets ``target`` (``calibrate.line_inverse``: the
+    parameter value in card units with a 95 % interval). A surrogate for the calibration's
+    first guess, not a calibration: it assumes the line holds between the swept values and
+    says so by flagging a value outside them."""
+    est = line_inverse(table[parameter], table[output], target, PARAMETERS[parameter][2] == "log")
+    return {"output": output, "target": target, "value": est["value"], "low": est["low"], "high": est["high"],
+            "inside_sweep": est["inside_runs"], "runs": est["runs"]}
 
 
 def main() -> None:

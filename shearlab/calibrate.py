@@ -365,6 +365,11 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     uncertainty = _parameter_uncertainty(pd.DataFrame(unique_points), parameters, final, target,
                                          spread_of_point)
     mean = {n: float(reps[n].mean()) for n in OUTPUTS}
+    line = None
+    if len(parameters) == 1 and len(target.values) == 1:
+        (name, goal), p = next(iter(target.values.items())), parameters[0]
+        runs = list({r["key"]: r for r in rows}.values())
+        line = line_inverse([r[p.name] for r in runs], [r[name] for r in runs], goal, p.log)
     replica_residuals = _residuals(mean, target, angle_deg, relative)
     if converged and any(abs(r) > 1.0 for r in replica_residuals.values()):
         message += ("; the replica mean is outside the tolerance (the search's seed met it): the "
@@ -384,6 +389,7 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         "residuals_search": {n: best[f"r_{n}"] for n in target.values},
         "replicas": {n: {"mean": mean[n], "spread": spread[n]} for n in OUTPUTS},
         "residuals_replica_mean": replica_residuals,
+        "line_through_all_runs": line,
         "wall_time_s": float(sum(r["wall_time_s"] for r in {r["key"]: r for r in rows}.values())),
         "session_time_s": time.perf_counter() - t_start,
     }
@@ -513,6 +519,35 @@ def _parameter_uncertainty(search: pd.DataFrame, parameters: list[Parameter], fi
     return out
 
 
+def line_inverse(values, outputs, target: float, log: bool) -> dict | None:
+    """Where the least-squares line of ``outputs`` against ``values`` (their log10 where
+    ``log``) meets ``target``: the value with a 95 % interval from the line's own uncertainty
+    (delta method on its intercept and slope, t quantile with n − 2 degrees of freedom).
+    Every run counts, so the replica noise that one run's match hides shows in the interval;
+    it assumes the response is straight between the runs and flags a value outside them.
+    None with fewer than three finite runs or fewer than two distinct values."""
+    from scipy import stats
+
+    x = np.asarray(values, dtype=float)
+    y = np.asarray(outputs, dtype=float)
+    ok = np.isfinite(y) & np.isfinite(x)
+    x, y = x[ok], y[ok]
+    if log:
+        x = np.log10(x)
+    if len(x) < 3 or np.unique(x).size < 2:
+        return None
+    (slope, intercept), cov = np.polyfit(x, y, 1, cov=True)
+    if slope == 0.0:
+        return None
+    at = (target - intercept) / slope
+    # d at / d slope = -at / slope, d at / d intercept = -1 / slope
+    grad = np.array([-at / slope, -1.0 / slope])
+    half = float(stats.t.ppf(0.975, len(x) - 2) * math.sqrt(max(float(grad @ cov @ grad), 0.0)))
+    back = (lambda u: 10.0 ** u) if log else (lambda u: u)
+    return {"value": back(at), "low": back(at - half), "high": back(at + half), "slope": float(slope),
+            "inside_runs": bool(x.min() <= at <= x.max()), "runs": int(len(x))}
+
+
 def _provenance(facts: dict, material: Material) -> dict:
     return {
         "by": "shearlab calibrate",
@@ -527,6 +562,8 @@ def _provenance(facts: dict, material: Material) -> dict:
                            "uncertainty": None if p["uncertainty"] is None else float(f"{p['uncertainty']:.3g}"),
                            "card_key": p["card_key"]} for n, p in facts["parameters"].items()},
         "evaluations": facts["evaluations"],
+        "line_through_all_runs": None if facts["line_through_all_runs"] is None else {
+            k: (float(f"{v:.4g}") if isinstance(v, float) else v) for k, v in facts["line_through_all_runs"].items()},
         "search_seeds": facts["search_seeds"],
         "wall_time_s": round(facts["wall_time_s"], 1),
         "note": facts["message"],
@@ -596,6 +633,10 @@ def _plot(result: CalibrationResult, out: Path) -> None:
     for n, v in result.parameters.items():
         u = result.uncertainty[n]
         rows.append([n, "–", f"{v:.4g}", "–" if u is None else f"± {u:.2g}"])
+    line = result.facts.get("line_through_all_runs")
+    if line is not None:
+        rows.append([f"{n}: line, all {line['runs']} runs", "–", f"{line['value']:.4g}",
+                     f"95 %: {line['low']:.3g} … {line['high']:.3g}"])
     rows.append(["runs / wall time", "", f"{result.facts['evaluations']} × {n_search} + "
                  f"{len(result.replicas) - n_search} replicas",
                  f"{result.facts['wall_time_s']:.0f} s"])

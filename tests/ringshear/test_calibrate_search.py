@@ -293,7 +293,38 @@ def test_a_card_value_that_meets_the_target_gets_its_uncertainty_from_a_slope_pr
     slope_per_u = 4.0 * math.log10(1e9 / 1e6)
     expected = tau["spread"] / 2.0 / slope_per_u * truth * math.log(1e9 / 1e6)
     assert probed.uncertainty["k_adh"] == pytest.approx(expected, rel=1e-6)
+    # the line through all ten runs: the offsets average to zero at both values, so it meets
+    # the target at the truth exactly; its interval holds the truth
+    line = probed.facts["line_through_all_runs"]
+    assert line["runs"] == 10 and line["value"] == pytest.approx(truth, rel=1e-9)
+    assert line["low"] < truth < line["high"] and line["inside_runs"]
     # a restart reuses every finished run, the probe's included
     calls.clear()
     calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "probed", **kwargs)
     assert calls == []
+
+
+def test_line_inverse_meets_the_target_and_its_interval_covers_the_truth():
+    from shearlab.calibrate import line_inverse
+
+    # an exact line on a log axis: φ = 30 + 10 log10(k / 1e8)
+    k = np.array([1e8, 2e8, 5e8, 1e9])
+    exact = line_inverse(k, 30.0 + 10.0 * np.log10(k / 1e8), 35.0, log=True)
+    assert exact["value"] == pytest.approx(1e8 * 10**0.5, rel=1e-9)
+    assert exact["high"] / exact["low"] == pytest.approx(1.0, abs=1e-6) and exact["inside_runs"]
+    outside = line_inverse(k, 30.0 + 10.0 * np.log10(k / 1e8), 50.0, log=True)
+    assert outside["value"] == pytest.approx(1e10, rel=1e-9) and not outside["inside_runs"]
+    # noisy sweeps on a linear axis (three values, two seeds, sd 2): the 95 % interval holds
+    # the truth in 95 % of them
+    rng = np.random.default_rng(7)
+    mu = np.repeat([0.2, 0.6, 1.0], 2)
+    truth = 0.5  # output = 20 + 15 μ: the target 27.5 is met at μ = 0.5
+    hits = 0
+    trials = 1000
+    for _ in range(trials):
+        est = line_inverse(mu, 20.0 + 15.0 * mu + rng.normal(0.0, 2.0, mu.size), 27.5, log=False)
+        hits += est["low"] <= truth <= est["high"]
+    assert 0.93 <= hits / trials <= 0.97
+    # too few runs, or one value only: no line
+    assert line_inverse([1.0, 2.0], [3.0, 4.0], 3.5, log=False) is None
+    assert line_inverse([1.0, 1.0, 1.0], [3.0, 4.0, 5.0], 3.5, log=False) is None

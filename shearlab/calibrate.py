@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -635,18 +636,20 @@ def _plot(result: CalibrationResult, out: Path) -> None:
         rows.append([n, "–", f"{v:.4g}", "–" if u is None else f"± {u:.2g}"])
     line = result.facts.get("line_through_all_runs")
     if line is not None:
-        rows.append([f"{n}: line, all {line['runs']} runs", "–", f"{line['value']:.4g}",
-                     f"95 %: {line['low']:.3g} … {line['high']:.3g}"])
+        rows.append([f"{n}: line, {line['runs']} runs", "–", f"{line['value']:.3g}",
+                     f"95 %: {line['low']:.2g} … {line['high']:.2g}"])
     rows.append(["runs / wall time", "", f"{result.facts['evaluations']} × {n_search} + "
                  f"{len(result.replicas) - n_search} replicas",
                  f"{result.facts['wall_time_s']:.0f} s"])
     tab.axis("off")
-    table = tab.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="left")
+    table = tab.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="left",
+                      colWidths=[0.27, 0.13, 0.24, 0.36])
     table.auto_set_font_size(False)
     table.set_fontsize(8)
     table.scale(1, 1.4)
     status = "converged" if result.converged else "NOT converged"
-    tab.set_title(f"{status}, fidelity {result.facts['fidelity']}\n{result.message}"[:160], fontsize=9)
+    note = textwrap.fill(result.message.lstrip("; "), 70) if result.message else ""
+    tab.set_title(f"{status}, fidelity {result.facts['fidelity']}" + (f"\n{note}" if note else ""), fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "comparison.png", dpi=120)
     with PdfPages(out / "comparison.pdf") as pdf:

@@ -38,7 +38,8 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   seeds, by a factor of ~10 at 95 %): quote the uncertainty from ``--replicas 3`` or more.
   Where the noise is as large as the tolerance, a one-seed search may stop at a run that met
   the target by chance (the replica mean shows it): average seeds with ``search_replicas``
-  until the mean's spread is below the tolerance.
+  until the mean's spread is below the tolerance; the note says how many
+  (:func:`seeds_for_tolerance`, from the final point's spread).
 
 Outputs in ``out``: ``evaluations.csv`` (every run: parameters, outputs, residuals, wall
 time; a restarted calibration reuses finished runs and resumes an interrupted one from its
@@ -375,6 +376,12 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     if converged and any(abs(r) > 1.0 for r in replica_residuals.values()):
         message += ("; the replica mean is outside the tolerance (the search's seed met it): the "
                     "tolerance is below the replica noise at this fidelity")
+    seeds_needed = seeds_for_tolerance(spread, target, angle_deg, relative)
+    if seeds_needed and max(seeds_needed.values()) > search_replicas:
+        name, n = max(seeds_needed.items(), key=lambda item: item[1])
+        message += (f"; the final point's {len(reps)} seeds scatter by sd {spread[name]:.3g} in {name}: a search "
+                    f"point's mean is within the tolerance of its noise with {n} seeds (--search-replicas {n})")
+    message = message.removeprefix("; ")
     calibrated = material.with_(**{PARAMETERS[n][0]: v for n, v in final.items()})
     facts = {
         "target": {"source": target.source, "sigma_pre_kpa": target.sigma_pre_kpa, **target.values},
@@ -399,6 +406,18 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
                                message, facts, out)
     _write(result)
     return result
+
+
+def seeds_for_tolerance(spread: dict, target: CalibrationTarget, angle_deg: float, relative: float) -> dict:
+    """Per matched output, the seeds a search point must average for the sd of its mean (the
+    single-run spread / √n) to be at most the tolerance: ⌈(spread / tolerance)²⌉. Empty
+    where the spread is unknown (one seed)."""
+    out = {}
+    for name in target.values:
+        sd = spread.get(name)
+        if sd is not None and math.isfinite(sd) and sd > 0.0:
+            out[name] = max(1, math.ceil((sd / target.tolerance(name, angle_deg, relative)) ** 2 - 1e-9))
+    return out
 
 
 def _with_sigma_pre(test: YieldLocusTest, sigma_pre_kpa: float) -> YieldLocusTest:
@@ -648,7 +667,7 @@ def _plot(result: CalibrationResult, out: Path) -> None:
     table.set_fontsize(8)
     table.scale(1, 1.4)
     status = "converged" if result.converged else "NOT converged"
-    note = textwrap.fill(result.message.lstrip("; "), 70) if result.message else ""
+    note = textwrap.fill(result.message, 70) if result.message else ""
     tab.set_title(f"{status}, fidelity {result.facts['fidelity']}" + (f"\n{note}" if note else ""), fontsize=8)
     fig.tight_layout()
     fig.savefig(out / "comparison.png", dpi=120)

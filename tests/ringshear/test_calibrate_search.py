@@ -238,6 +238,10 @@ def test_averaging_seeds_in_the_search_removes_the_replica_noise(monkeypatch, tm
     four = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "four",
                      relative=0.01, replicas=2, seed=1, search_replicas=4)
     assert four.converged and four.parameters["k_adh"] == pytest.approx(truth, rel=0.03)
+    # the note says how many seeds a point needs for this tolerance: ⌈(sd / 0.072 kPa)²⌉
+    tolerance = target.tolerance("tau_c_kpa", 1.0, 0.01)
+    needed = math.ceil((np.std(list(offsets.values()), ddof=1) / tolerance) ** 2)
+    assert f"(--search-replicas {needed})" in four.message
     # every point of the search ran the same four seeds; the replicas ran two new ones
     search = four.evaluations[four.evaluations.role == "search"]
     assert all(sorted(seeds) == [1, 2, 3, 4] for seeds in search.groupby("k_adh").seed.apply(list))
@@ -328,3 +332,15 @@ def test_line_inverse_meets_the_target_and_its_interval_covers_the_truth():
     # too few runs, or one value only: no line
     assert line_inverse([1.0, 2.0], [3.0, 4.0], 3.5, log=False) is None
     assert line_inverse([1.0, 1.0, 1.0], [3.0, 4.0, 5.0], 3.5, log=False) is None
+
+
+def test_seeds_for_tolerance_is_the_square_of_spread_over_tolerance():
+    from shearlab.calibrate import seeds_for_tolerance
+
+    target = CalibrationTarget(38.7, {"phi_e_deg": 46.7, "tau_c_kpa": 12.0}, "synthetic")
+    # φe: sd 4.5° against 1° → 21 seeds (4.5² = 20.25); τc: sd 0.6 kPa against 10 % of 12 → 1
+    need = seeds_for_tolerance({"phi_e_deg": 4.5, "tau_c_kpa": 0.6, "phi_lin_deg": 9.0}, target, 1.0, 0.1)
+    assert need == {"phi_e_deg": 21, "tau_c_kpa": 1}
+    assert seeds_for_tolerance({"phi_e_deg": 2.0, "tau_c_kpa": 2.4}, target, 1.0, 0.1) == {"phi_e_deg": 4,
+                                                                                            "tau_c_kpa": 4}
+    assert seeds_for_tolerance({"phi_e_deg": float("nan")}, target, 1.0, 0.1) == {}

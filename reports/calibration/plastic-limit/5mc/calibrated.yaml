@@ -77,5 +77,7 @@ calibration:
   - 1
   - 2
   wall_time_s: 2204.8
-  note: '; the replica mean is outside the tolerance (the search''s seed met it):
-    the tolerance is below the replica noise at this fidelity'
+  note: 'the replica mean is outside the tolerance (the search''s seed met it): the
+    tolerance is below the replica noise at this fidelity; the final point''s 4 seeds
+    scatter by sd 3.33 in phi_e_deg: a search point''s mean is within the tolerance
+    of its noise with 12 seeds (--search-replicas 12)'

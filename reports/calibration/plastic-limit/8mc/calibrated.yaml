@@ -77,5 +77,7 @@ calibration:
   - 1
   - 2
   wall_time_s: 3212.8
-  note: '; the replica mean is outside the tolerance (the search''s seed met it):
-    the tolerance is below the replica noise at this fidelity'
+  note: 'the replica mean is outside the tolerance (the search''s seed met it): the
+    tolerance is below the replica noise at this fidelity; the final point''s 4 seeds
+    scatter by sd 3.24 in phi_e_deg: a search point''s mean is within the tolerance
+    of its noise with 11 seeds (--search-replicas 11)'

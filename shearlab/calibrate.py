@@ -354,7 +354,9 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     spread = {n: float(reps[n].std(ddof=1)) if len(reps) > 1 else float("nan") for n in OUTPUTS}
     # the search matched a mean over search_replicas seeds: its spread is the runs' / √n
     spread_of_point = {n: v / math.sqrt(search_replicas) for n, v in spread.items()}
-    unique = lambda: list({_key({p.name: r[p.name] for p in parameters}): r for r in points}.values())
+    def unique() -> list[dict]:  # the points at distinct parameter values
+        return list({_key({p.name: r[p.name] for p in parameters}): r for r in points}.values())
+
     search_points = len(unique())
     if slope_probe and converged and search_points < len(parameters) + 1:
         # the search stopped before it saw the response's slope (the card's value met the

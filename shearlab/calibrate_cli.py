@@ -93,7 +93,7 @@ def calibrate_command(
                    + (f" (target {goal.values[name]:g})" if name in goal.values else ""))
     line = result.facts.get("line_through_all_runs")
     if line is not None:
-        (name, value), = result.parameters.items()
+        (name, _value), = result.parameters.items()
         typer.echo(f"  line through all {line['runs']} runs: {name} = {line['value']:.4g} [95 %: {line['low']:.3g}, "
                    f"{line['high']:.3g}]" + ("" if line["inside_runs"] else " (outside the runs: an extrapolation)"))
     typer.echo(("converged" if result.converged else "NOT converged") + (f": {result.message}" if result.message else ""))

@@ -58,8 +58,8 @@ def parameter_value(folder: Path, facts: dict, parameter: str) -> float:
 
 
 def sweep_table(run_dirs, parameter: str) -> pd.DataFrame:
-    """One row per run: the parameter's value (card units, from its card), seed, wall time and
-    the outputs."""
+    """One row per run: the parameter's value (card units, as the run used it:
+    :func:`parameter_value`), seed, wall time and the outputs."""
     table = collect_replicas(run_dirs)
     values, wall = [], []
     for folder in map(Path, run_dirs):

@@ -369,11 +369,11 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     uncertainty = _parameter_uncertainty(pd.DataFrame(unique_points), parameters, final, target,
                                          spread_of_point)
     mean = {n: float(reps[n].mean()) for n in OUTPUTS}
+    distinct_runs = list({r["key"]: r for r in rows}.values())  # each once (a cached run comes back)
     line = None
     if len(parameters) == 1 and len(target.values) == 1:
         (name, goal), p = next(iter(target.values.items())), parameters[0]
-        runs = list({r["key"]: r for r in rows}.values())
-        line = line_inverse([r[p.name] for r in runs], [r[name] for r in runs], goal, p.log)
+        line = line_inverse([r[p.name] for r in distinct_runs], [r[name] for r in distinct_runs], goal, p.log)
     replica_residuals = _residuals(mean, target, angle_deg, relative)
     if converged and any(abs(r) > 1.0 for r in replica_residuals.values()):
         message += ("; the replica mean is outside the tolerance (the search's seed met it): the "
@@ -394,13 +394,13 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
                        for p in parameters},
         "converged": converged, "message": message, "search_seed": seed, "search_seeds": search_seeds,
         "evaluations": search_points, "slope_probes": len(unique_points) - search_points,
-        "runs": len({r["key"] for r in rows}),
+        "runs": len(distinct_runs),
         "search_point": {n: best[n] for n in OUTPUTS},  # one seed, or the mean of the search's seeds
         "residuals_search": {n: best[f"r_{n}"] for n in target.values},
         "replicas": {n: {"mean": mean[n], "spread": spread[n]} for n in OUTPUTS},
         "residuals_replica_mean": replica_residuals,
         "line_through_all_runs": line,
-        "wall_time_s": float(sum(r["wall_time_s"] for r in {r["key"]: r for r in rows}.values())),
+        "wall_time_s": float(sum(r["wall_time_s"] for r in distinct_runs)),
         "session_time_s": time.perf_counter() - t_start,
     }
     calibrated = calibrated.with_(calibration=_provenance(facts, material))

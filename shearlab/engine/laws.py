@@ -166,21 +166,18 @@ def normal_force(p, delta, r_eff, m_eff, v_approach, x_max, d_max, hertz, mepa, 
         if adhesive is not None:
             k_adh = p[K_ADH]
         x, ratio = power_n(delta, n)  # delta^n and delta^(n-1)
-        limited = p[PLASTIC_LIMIT] > 0.0
         if x >= x_max:  # virgin loading, eq. (1); choice 2: history first
             x_max = x
             d_max = delta
             f = k1 * x
             k_branch = k1
-            if limited:
+            if p[PLASTIC_LIMIT] > 0.0:
                 cap = plastic_cap(p, r_eff)
                 if (1.0 - k1 / k2) * x_max > cap:  # past the limit: elastic on the k2 line
                     f = k2 * (x - cap)
                     k_branch = k2
         else:
-            x_p = (1.0 - k1 / k2) * x_max  # choice 1
-            if limited:
-                x_p = min(x_p, plastic_cap(p, r_eff))
+            x_p = plastic_overlap(p, x_max, r_eff)  # choice 1 (and the plastic limit)
             f = k2 * (x - x_p)  # eq. (2)
             k_branch = k2
             f_adh = -k_adh * x  # eq. (3)

@@ -1,4 +1,4 @@
-# Calibrated by shearlab calibrate from /work/main/reports/hardening/copper-ore-8mc-plastic-limit-0.001.yaml against --target at quick fidelity.
+# Calibrated by shearlab calibrate from reports/hardening/copper-ore-8mc-plastic-limit-0.001.yaml against --target at quick fidelity.
 # The calibration section is provenance; the simulation does not read it.
 name: copper-ore-8mc-plastic-limit-0.001-calibrated
 description: Copper ore Sample 1 at 8 % moisture content as spheres with the MEPA
@@ -46,7 +46,7 @@ reference:
   simulation_time_step_s: 1.0e-07
 calibration:
   by: shearlab calibrate
-  from_card: /work/main/reports/hardening/copper-ore-8mc-plastic-limit-0.001.yaml
+  from_card: reports/hardening/copper-ore-8mc-plastic-limit-0.001.yaml
   target:
     source: --target
     sigma_pre_kpa: 38.7

@@ -73,8 +73,11 @@ class ShearTestEvaluation:
 
     @property
     def all_flags(self) -> tuple[tuple[str, Flag], ...]:
-        """Every flag with where it belongs (locus label, ``flow function``, ``design``, ``test``)."""
+        """Every flag with where it belongs (locus label, ``<label> (Warren Spring)`` for the curved
+        fit's, ``flow function``, ``design``, ``test``)."""
         out = [(l.label, f) for l in self.loci for f in l.flags]
+        # the curved fit's own flags (a degenerate Warren Spring fit prints numbers that mean nothing)
+        out += [(f"{l.label} (Warren Spring)", f) for l in self.loci if l.curved is not None for f in l.curved.flags]
         out += [("flow function", f) for f in self.flow_function.flags]
         if self.design is not None:
             out += [("design", f) for f in self.design.flags]

@@ -242,8 +242,16 @@ def _property_tables(layout: _Layout, evaluation: ShearTestEvaluation) -> None:
                      + [f"locus {l.label}" for l in chunk], rows, col_widths=widths, name="summary")
         if any(l.curved is not None for l in chunk):
             rows = [[name] + [fn(l.curved) if l.curved is not None else "n/a" for l in chunk] for name, fn in _WS_ROWS]
-            layout.table(["curved locus (Warren Spring)"] + [f"locus {l.label}" for l in chunk], rows,
-                         col_widths=widths, name="summary")
+            layout.table(["curved locus (Warren Spring)"] + [f"locus {l.label}" + _ws_mark(l.curved) for l in chunk],
+                         rows, col_widths=widths, name="summary")
+
+
+def _ws_mark(curved) -> str:
+    """A column header's warning when the Warren Spring fit is degenerate (its C, T and σc
+    then mean nothing; the flag's message says why)."""
+    if curved is not None and any(f.code == "ws_degenerate" for f in curved.flags):
+        return " (degenerate fit: use the linear locus)"
+    return ""
 
 
 def _flag_lines(evaluation: ShearTestEvaluation) -> list[str]:

@@ -3,7 +3,8 @@
 ``flow_properties.csv`` has one row per locus with the keys of the JSON locus objects
 (``shearlab evaluate --json``); nested values are flattened: ``flags`` becomes the flag codes
 joined by ``;`` (and ``flag_messages``), ``ci`` becomes ``ci_<quantity>_low`` /
-``ci_<quantity>_high``, ``curved`` becomes ``ws_<key>`` (Warren Spring fit).
+``ci_<quantity>_high``, ``curved`` becomes ``ws_<key>`` (Warren Spring fit; ``ws_flags`` its flag codes, e.g.
+``ws_degenerate``).
 
 ``shear_points.csv`` has one row per point: the measured σ, τ, their ratio to σpre, the
 linearised locus at that σ and the residual, and whether the point was fitted.
@@ -51,6 +52,7 @@ def flow_properties_frame(evaluation: ShearTestEvaluation) -> pd.DataFrame:
         row["ci_method"] = ci["method"] if ci else None
         for key in _WS_KEYS:
             row[f"ws_{key}"] = curved[key] if curved else None
+        row["ws_flags"] = ";".join(f["code"] for f in curved["flags"]) if curved else None
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -66,3 +66,28 @@ def test_preshear_point_above_the_curve_is_flagged():
 def test_needs_three_points():
     with pytest.raises(ValueError, match="at least 3"):
         fit_warren_spring([1.0, 2.0], [1.0, 1.5], 3.0, 2.0)
+
+
+def test_degenerate_fit_is_flagged_everywhere_a_user_reads_it():
+    # the standard-fidelity 8 % mc locus (reports/standard/copper-ore-8mc-38.7kpa-saved):
+    # curved more strongly than a Warren Spring curve with a finite T can be, so the fit runs
+    # T -> 0 (a power law through the origin) and its C, T and σc mean nothing
+    from shearlab.analysis import evaluate_test
+    from shearlab.report.pdf import _flag_lines, _ws_mark
+    from shearlab.report.tables import flow_properties_frame
+
+    sigma = (9.964, 15.585, 21.281, 27.089, 30.943)
+    tau = (25.336, 31.904, 36.689, 40.995, 43.471)
+    fit = fit_warren_spring(sigma, tau, 38.718, 44.995)
+    assert fit.tensile_strength_kpa < 1e-6 * 38.718
+    assert "ws_degenerate" in {f.code for f in fit.flags}
+    evaluation = evaluate_test(LocusData("std", 38.718, 44.995, sigma, tau))
+    assert ("std (Warren Spring)", "ws_degenerate") in {(w, f.code) for w, f in evaluation.all_flags}
+    assert any("ws_degenerate" in line for line in _flag_lines(evaluation))
+    assert flow_properties_frame(evaluation).ws_flags.iloc[0] == "ws_degenerate"
+    assert "degenerate" in _ws_mark(evaluation.loci[0].curved)
+    # a well-posed curved locus keeps a clean header and an empty flag column
+    tau_pre = 0.99 * float(warren_spring(5.0, 0.8, 0.9, 1.4))  # just below the curve
+    good = evaluate_test(LocusData("W", 5.0, tau_pre, (1.25, 2.0, 3.0, 4.0),
+                                   tuple(warren_spring([1.25, 2.0, 3.0, 4.0], 0.8, 0.9, 1.4))))
+    assert _ws_mark(good.loci[0].curved) == "" and flow_properties_frame(good).ws_flags.iloc[0] == ""

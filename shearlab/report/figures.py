@@ -170,7 +170,9 @@ def plot_locus_detail(ax, locus: LocusEvaluation, colour: str) -> None:
     ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel(SIGMA_LABEL)
     ax.set_ylabel(TAU_LABEL)
-    ax.set_title(f"locus {locus.label} ($\\sigma_{{pre}}$ = {locus.sigma_pre_kpa:.3g} kPa)")
+    # a long label (a run's test name) wraps instead of running off the page
+    label = "\n".join(textwrap.wrap(f"locus {locus.label}", 48))
+    ax.set_title(f"{label} ($\\sigma_{{pre}}$ = {locus.sigma_pre_kpa:.3g} kPa)", fontsize=9)
     text = (f"$\\tau_c$ = {locus.tau_c_kpa:.3g} kPa,  $\\varphi_{{lin}}$ = {locus.phi_lin_deg:.1f}°\n"
             f"$\\sigma_c$ = {locus.sigma_c_kpa:.3g} kPa,  $\\sigma_1$ = {locus.sigma_1_kpa:.3g} kPa\n"
             f"$\\varphi_e$ = {locus.phi_e_deg:.1f}°,  ffc = {_fmt_ffc(locus.ffc)}\n$R^2$ = {locus.r2:.4f}")

@@ -84,6 +84,26 @@ def _interval(ci, key: str, fmt=_f) -> str:
     return f"{fmt(low)} - {fmt(high)}"
 
 
+def _wrap_cells(rows: Sequence[Sequence[str]], widths: Sequence[float], size: float) -> list[list[str]]:
+    """Cell texts wrapped to their column's width (a long value was cut at the page edge).
+
+    Characters per line from the column's share of the printable width and an average glyph
+    width of 0.55 em (DejaVu Sans); a cell with mathtext (``$``) is left whole."""
+    printable_pt = A4[0] * (1 - 2 * _MARGIN_X) * 72
+    out = []
+    for row in rows:
+        wrapped = []
+        for text, width in zip(row, widths):
+            text = str(text)
+            chars = max(8, int(width * printable_pt / (0.55 * size)) - 2)
+            if "$" in text or len(text) <= chars:
+                wrapped.append(text)
+            else:
+                wrapped.append("\n".join(textwrap.wrap(text, chars, break_long_words=False)) or text)
+        out.append(wrapped)
+    return out
+
+
 @dataclass
 class _Layout:
     """Top-down page filler: a cursor in figure coordinates, new A4 pages on demand."""
@@ -137,15 +157,22 @@ class _Layout:
     def table(self, header: Sequence[str], rows: Sequence[Sequence[str]], *, col_widths: Sequence[float] | None = None,
               size: float = 7.0, row_height: float = 0.0185, first_column_left: bool = True,
               header_lines: int = 1, name: str = "table") -> None:
-        height = row_height * (len(rows) + header_lines)
+        widths = list(col_widths) if col_widths is not None else [1.0 / len(header)] * len(header)
+        # bold header glyphs are wider: wrapped as if a point larger
+        (head,) = _wrap_cells([header], widths, size + 1.0)
+        cells = _wrap_cells(rows, widths, size)
+        lines = [max(text.count("\n") + 1 for text in row) for row in [head] + cells]
+        lines[0] = max(lines[0], header_lines)
+        height = row_height * sum(lines)
         self.ensure(height + 0.01, name)
         ax = self.page.add_axes([_MARGIN_X, self.y - height, 1 - 2 * _MARGIN_X, height])
         ax.axis("off")
-        table = ax.table(cellText=[list(r) for r in rows], colLabels=list(header), colWidths=col_widths,
+        table = ax.table(cellText=cells, colLabels=head, colWidths=col_widths,
                          cellLoc="center", loc="upper center", bbox=[0, 0, 1, 1])
         table.auto_set_font_size(False)
         table.set_fontsize(size)
         for (r, c), cell in table.get_celld().items():
+            cell.set_height(lines[r] / sum(lines))  # the bbox keeps these proportions
             cell.set_linewidth(0.3)
             cell.set_edgecolor("0.6")
             if r == 0:

@@ -180,3 +180,32 @@ def test_tables_without_curved_fit_or_intervals():
     table = flow_properties_frame(bare)
     assert table["ci_sigma_c_kpa_low"].isna().all() and table["ws_sigma_c_kpa"].isna().all()
     assert len(shear_points_frame(bare)) == 15
+
+
+def test_every_table_cell_text_fits_its_cell(evaluation):
+    # a run's long facts (the test's stresses, the card's reference) ran off the page's edge
+    long_facts = dict(RUN_FACTS, test="yield locus (points from one saved preshear): sigma_pre 38.7 kPa, "
+                      "sigma_sh 9.675, 15.48, 21.285, 27.09, 30.96 kPa",
+                      reference="consolidation_stress_kpa 38.7, jenike_internal_friction_deg 46.7, "
+                      "dem_internal_friction_deg 44.8, moisture_content_percent 8.0, bulk_density 1350-1797")
+    pages = build_report_pages(evaluation, run_facts=long_facts, material_name=MATERIAL)
+    tables = 0
+    for name, fig in pages:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        fig.draw(renderer)  # lays the tables out
+        for ax in fig.axes:
+            for table in ax.tables:
+                tables += 1
+                for (row, col), cell in table.get_celld().items():
+                    text = cell.get_text()
+                    if not text.get_text():
+                        continue
+                    box, inside = text.get_window_extent(renderer), cell.get_window_extent(renderer)
+                    assert box.width <= inside.width + 1.0, f"{name}: cell ({row}, {col}) {text.get_text()!r}"
+                    assert box.height <= inside.height + 1.0, f"{name}: cell ({row}, {col}) {text.get_text()!r}"
+        if name == "run facts":
+            cells = [c.get_text().get_text() for ax in fig.axes for t in ax.tables for c in t.get_celld().values()]
+            assert any("\n" in c and "30.96 kPa" in c for c in cells)  # wrapped, nothing cut
+    assert tables >= 4

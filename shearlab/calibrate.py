@@ -25,6 +25,17 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   removes part of the replica noise from the comparison of two runs (common random numbers;
   DEM is chaotic, so the packings still part as the parameters change, and the rest of the
   noise remains: see below).
+* **The calibrated value** (``final_from``, CLI ``--final``): by default where the
+  least-squares line through every run of the search (:func:`line_inverse`; log10 k_adh)
+  meets the target, when it does so inside the bounds and between the runs or at most half
+  their span beyond them (``LINE_REACH``; a search that stops on one side leaves the
+  crossing a little past its last point): every seed of
+  every point counts, so a point whose mean met the target by chance does not decide it (at
+  quick fidelity φe scatters by 3–5° between fillings, as much as the tolerance; the 8 % mc
+  search's best point, 7.30e8, had a two-seed mean of 47.1° and four seeds 49.0 ± 3.2°,
+  while the line said 6.66e8). The final point then runs the search's seeds again and
+  ``replicas`` more. ``final_from='search'`` keeps the search's best point (its seeds count
+  as the first replicas). One parameter and one output only; otherwise the search's point.
 * **Noise, honestly**: each evaluation of the search is the mean over ``search_replicas``
   seeds (default 1: one replica; the same seeds at every point, so the common-random-number
   pairing holds seed by seed). At the final point ``replicas`` more seeds are run; the
@@ -252,8 +263,17 @@ def _key(values: dict) -> str:
     return json.dumps({k: float(f"{v:.9g}") for k, v in sorted(values.items())})
 
 
+FINAL_FROM = ("line", "search")  # where the calibrated value comes from (``final_from``)
+# how far past its runs the line may be followed, as a fraction of their span (in the unit
+# coordinate): a search that stops on one side of the target leaves the crossing a little
+# beyond its runs; farther out, the straight line is a guess and the search's point stays
+LINE_REACH = 0.5
+
+
 def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, relative: float,
-                         search_replicas: int = 1) -> None:
+                         search_replicas: int = 1, final_from: str = "line") -> None:
+    if final_from not in FINAL_FROM:
+        raise InputError(f"--final = {final_from!r}: allowed {' or '.join(FINAL_FROM)}")
     if not (1 <= max_evaluations <= 200):
         raise InputError(f"--max-evaluations = {max_evaluations}: allowed 1 … 200")
     if not (0 <= replicas <= 20):
@@ -269,14 +289,15 @@ def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, 
 def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarget, parameters: list[Parameter],
               fidelity: Fidelity, *, out: str | Path, angle_deg: float = 1.0, relative: float = 0.10,
               max_evaluations: int = 10, replicas: int = 2, seed: int = 1, jobs: int = 1,
-              search_replicas: int = 1, slope_probe: bool = True, progress=None) -> CalibrationResult:
+              search_replicas: int = 1, slope_probe: bool = True, final_from: str = "line",
+              progress=None) -> CalibrationResult:
     """Search ``parameters`` until the test's locus reproduces ``target`` (module docstring)."""
     from shearlab.run import run_test
 
     if not isinstance(test, YieldLocusTest):
         raise InputError(f"{getattr(test, 'source', 'protocol')}: a flow-function protocol: allowed a yield-locus "
                          f"protocol (one consolidation stress) for calibration")
-    check_search_options(max_evaluations, replicas, angle_deg, relative, search_replicas)
+    check_search_options(max_evaluations, replicas, angle_deg, relative, search_replicas, final_from)
     if abs(test.sigma_pre_kpa - target.sigma_pre_kpa) > 1e-6 * target.sigma_pre_kpa:
         test = _with_sigma_pre(test, target.sigma_pre_kpa)
     out = Path(out)
@@ -348,12 +369,7 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
                                         [start[p.name] for p in parameters], max_evaluations, seed)
     converged = within(best)
     final = {p.name: best[p.name] for p in parameters}
-    replica_rows = list(best.get("runs", [best])) + [evaluate(final, seed + search_replicas - 1 + k, "replica")
-                                                     for k in range(1, replicas + 1)]
-    reps = pd.DataFrame(replica_rows)
-    spread = {n: float(reps[n].std(ddof=1)) if len(reps) > 1 else float("nan") for n in OUTPUTS}
-    # the search matched a mean over search_replicas seeds: its spread is the runs' / √n
-    spread_of_point = {n: v / math.sqrt(search_replicas) for n, v in spread.items()}
+
     def unique() -> list[dict]:  # the points at distinct parameter values
         return list({_key({p.name: r[p.name] for p in parameters}): r for r in points}.values())
 
@@ -365,19 +381,52 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
             u = [q.coordinate(final[q.name]) for q in parameters]
             u[k] += SLOPE_STEP if u[k] <= 1.0 - SLOPE_STEP else -SLOPE_STEP
             evaluate_point(values_of(u), seed, "slope")
+
+    def line_through(runs: list[dict]) -> dict | None:
+        if len(parameters) != 1 or len(target.values) != 1:
+            return None
+        (name, goal), p = next(iter(target.values.items())), parameters[0]
+        runs = list({r["key"]: r for r in runs}.values())  # each run once (a cached run comes back)
+        return line_inverse([r[p.name] for r in runs], [r[name] for r in runs], goal, p.log)
+
+    # the calibrated value: where the line through every run of the search meets the target
+    # (all its seeds count, so one lucky mean does not decide), or the search's best point
+    line_search = line_through(rows)
+    final_source = "search"
+    if final_from == "line" and line_search is not None:
+        p = parameters[0]
+        u_runs = [p.coordinate(r[p.name]) for r in rows]
+        u_line = p.coordinate(line_search["value"])
+        reach = LINE_REACH * (max(u_runs) - min(u_runs))
+        if (max(0.0, min(u_runs) - reach) <= u_line <= min(1.0, max(u_runs) + reach)
+                and _key({p.name: line_search["value"]}) != _key(final)):
+            final = {p.name: float(line_search["value"])}
+            final_source = "line"
+    if final_source == "search":
+        replica_rows = list(best.get("runs", [best]))
+    else:  # the search's seeds again at the new value (paired as at every point), then the replicas
+        replica_rows = [evaluate(final, s, "final") for s in search_seeds]
+    replica_rows += [evaluate(final, seed + search_replicas - 1 + k, "replica") for k in range(1, replicas + 1)]
+    reps = pd.DataFrame(replica_rows)
+    spread = {n: float(reps[n].std(ddof=1)) if len(reps) > 1 else float("nan") for n in OUTPUTS}
+    # the search matched a mean over search_replicas seeds: its spread is the runs' / √n
+    spread_of_point = {n: v / math.sqrt(search_replicas) for n, v in spread.items()}
     unique_points = unique()
     uncertainty = _parameter_uncertainty(pd.DataFrame(unique_points), parameters, final, target,
                                          spread_of_point)
     mean = {n: float(reps[n].mean()) for n in OUTPUTS}
     distinct_runs = list({r["key"]: r for r in rows}.values())  # each once (a cached run comes back)
-    line = None
-    if len(parameters) == 1 and len(target.values) == 1:
-        (name, goal), p = next(iter(target.values.items())), parameters[0]
-        line = line_inverse([r[p.name] for r in distinct_runs], [r[name] for r in distinct_runs], goal, p.log)
+    line = line_through(rows)
     replica_residuals = _residuals(mean, target, angle_deg, relative)
-    if converged and any(abs(r) > 1.0 for r in replica_residuals.values()):
-        message += ("; the replica mean is outside the tolerance (the search's seed met it): the "
-                    "tolerance is below the replica noise at this fidelity")
+    if final_source == "line":
+        (name_p, value), p = next(iter(final.items())), parameters[0]
+        message += (f"; calibrated {name_p} from the line through the search's {line_search['runs']} runs: "
+                    f"{value:.4g} (95 % {line_search['low']:.4g} … {line_search['high']:.4g}), the search's "
+                    f"best point {best[name_p]:.4g}")
+    if any(abs(r) > 1.0 for r in replica_residuals.values()) and (converged or final_source == "line"):
+        message += ("; the final point's replica mean is outside the tolerance" +
+                    (" (the search's seeds met it)" if final_source == "search" else "") +
+                    ": the tolerance is below the replica noise at this fidelity")
     seeds_needed = seeds_for_tolerance(spread, target, angle_deg, relative)
     if seeds_needed and max(seeds_needed.values()) > search_replicas:
         name, n = max(seeds_needed.items(), key=lambda item: item[1])
@@ -396,9 +445,12 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         "evaluations": search_points, "slope_probes": len(unique_points) - search_points,
         "runs": len(distinct_runs),
         "search_point": {n: best[n] for n in OUTPUTS},  # one seed, or the mean of the search's seeds
+        "search_point_parameters": {p.name: best[p.name] for p in parameters},
         "residuals_search": {n: best[f"r_{n}"] for n in target.values},
         "replicas": {n: {"mean": mean[n], "spread": spread[n]} for n in OUTPUTS},
         "residuals_replica_mean": replica_residuals,
+        "final_from": final_source,
+        "line_through_search_runs": line_search,
         "line_through_all_runs": line,
         "wall_time_s": float(sum(r["wall_time_s"] for r in distinct_runs)),
         "session_time_s": time.perf_counter() - t_start,
@@ -584,6 +636,9 @@ def _provenance(facts: dict, material: Material) -> dict:
                            "uncertainty": None if p["uncertainty"] is None else float(f"{p['uncertainty']:.3g}"),
                            "card_key": p["card_key"]} for n, p in facts["parameters"].items()},
         "evaluations": facts["evaluations"],
+        "final_from": facts["final_from"],
+        "line_through_search_runs": None if facts["line_through_search_runs"] is None else {
+            k: (float(f"{v:.4g}") if isinstance(v, float) else v) for k, v in facts["line_through_search_runs"].items()},
         "line_through_all_runs": None if facts["line_through_all_runs"] is None else {
             k: (float(f"{v:.4g}") if isinstance(v, float) else v) for k, v in facts["line_through_all_runs"].items()},
         "search_seeds": facts["search_seeds"],
@@ -652,15 +707,19 @@ def _plot(result: CalibrationResult, out: Path) -> None:
         rep = result.facts["replicas"][n]
         rows.append([label, f"{t.values[n]:.2f}" if n in t.values else "–", f"{result.facts['search_point'][n]:.2f}",
                      f"{rep['mean']:.2f} ± {rep['spread']:.2f}" if np.isfinite(rep["spread"]) else f"{rep['mean']:.2f}"])
+    searched = result.facts.get("search_point_parameters", result.parameters)
+    from_line = result.facts.get("final_from") == "line"
     for n, v in result.parameters.items():
         u = result.uncertainty[n]
-        rows.append([n, "–", f"{v:.4g}", "–" if u is None else f"± {u:.2g}"])
+        rows.append([n, "–", f"{searched[n]:.4g}", (f"{v:.4g} (line)" if from_line else f"{v:.4g}")
+                     + ("" if u is None else f" ± {u:.2g}")])
     line = result.facts.get("line_through_all_runs")
     if line is not None:
         rows.append([f"{n}: line, {line['runs']} runs", "–", f"{line['value']:.3g}",
                      f"95 %: {line['low']:.2g} … {line['high']:.2g}"])
-    rows.append(["runs / wall time", "", f"{result.facts['evaluations']} × {n_search} + "
-                 f"{len(result.replicas) - n_search} replicas",
+    at_final = (f"{len(result.replicas)} at the line's value" if from_line
+                else f"{len(result.replicas) - n_search} replicas")
+    rows.append(["runs / wall time", "", f"{result.facts['evaluations']} × {n_search} + {at_final}",
                  f"{result.facts['wall_time_s']:.0f} s"])
     tab.axis("off")
     table = tab.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="left",

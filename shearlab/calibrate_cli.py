@@ -32,6 +32,9 @@ def calibrate_command(
     slope_probe: bool = typer.Option(True, help="when the card's value meets the target at once, run one "
                                                 "more point per parameter to measure the slope its "
                                                 "uncertainty needs"),
+    final: str = typer.Option("line", help="the calibrated value: 'line' (where the line through every "
+                                           "run of the search meets the target, when it does so between "
+                                           "the runs) or 'search' (the search's best point)"),
     seed: int = typer.Option(1, help="first seed of the search's runs"),
     jobs: int = typer.Option(1, help="parallel processes for the shear points of each run"),
     out: Path = typer.Option(None, help="output folder (default runs/calibrate-<card>)"),
@@ -51,7 +54,7 @@ def calibrate_command(
 
     out = out or Path("runs") / f"calibrate-{card.stem}"
     try:
-        check_search_options(max_evaluations, replicas, tolerance_deg, tolerance_rel, search_replicas)
+        check_search_options(max_evaluations, replicas, tolerance_deg, tolerance_rel, search_replicas, final)
         material = Material.from_yaml(card)
         matched = [m.strip() for m in match.split(",") if m.strip()] if match else None
         ref = material.reference
@@ -74,7 +77,7 @@ def calibrate_command(
         result = calibrate(material, test, goal, searched, level, out=out, angle_deg=tolerance_deg,
                            relative=tolerance_rel, max_evaluations=max_evaluations, replicas=replicas,
                            seed=seed, jobs=jobs, search_replicas=search_replicas, slope_probe=slope_probe,
-                           progress=progress)
+                           final_from=final, progress=progress)
     except InputError as error:
         _fail(str(error))
     except SimulationError as error:
@@ -82,10 +85,12 @@ def calibrate_command(
               code=3)
     for name, value in result.parameters.items():
         u = result.uncertainty[name]
-        typer.echo(f"{name} = {value:.4g}" + ("" if u is None else f" ± {u:.2g}") + " (SI)")
+        source = (" from the line through the search's runs" if result.facts["final_from"] == "line"
+                  else " (the search's best point)")
+        typer.echo(f"{name} = {value:.4g}" + ("" if u is None else f" ± {u:.2g}") + f" (SI){source}")
     seeds = len(result.replicas)
     if search_replicas > 1:
-        typer.echo(f"  search point (mean of {search_replicas} seeds): " + ", ".join(
+        typer.echo(f"  search's best point (mean of {search_replicas} seeds): " + ", ".join(
             f"{n} {v:.2f}" for n, v in result.facts["search_point"].items()))
     for name, rep in result.facts["replicas"].items():
         spread = f" ± {rep['spread']:.2f} over {seeds} seeds" if seeds > 1 else " (one seed: no spread; --replicas)"

@@ -44,7 +44,9 @@ def recovered(test_material, tmp_path_factory):
     return cal, truth, out
 
 
-SEARCH = {"max_evaluations": 5, "replicas": 1, "seed": 3, "relative": 0.02}
+# the search's best point as the calibrated value (the line through the runs, the default, is
+# tested on known responses in test_calibrate_search.py; here the best run's plumbing)
+SEARCH = {"max_evaluations": 5, "replicas": 1, "seed": 3, "relative": 0.02, "final_from": "search"}
 
 
 def test_k_adh_is_recovered_from_the_bulk_density(recovered):
@@ -111,6 +113,7 @@ def test_a_restarted_calibration_reuses_its_runs(recovered, test_material):
     (["--target", "phi_lin_deg=40", "--bounds", "k_adh=5:1"], "LOW < HIGH"),
     (["--target", "nowhere.csv"], "file not found"),
     (["--target", "phi_lin_deg=40", "--max-evaluations", "0"], "--max-evaluations = 0"),
+    (["--target", "phi_lin_deg=40", "--final", "middle"], "--final = 'middle': allowed line or search"),
 ])
 def test_bad_calibration_input_gets_one_line_and_exit_2(test_material, tmp_path, args, message):
     card = tmp_path / "card.yaml"

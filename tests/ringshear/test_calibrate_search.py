@@ -231,12 +231,12 @@ def test_averaging_seeds_in_the_search_removes_the_replica_noise(monkeypatch, tm
     start = test_material.with_(k_adh=3e6)
     params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
     one = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "one",
-                    relative=0.01, replicas=1, seed=1)
+                    relative=0.01, replicas=1, seed=1, final_from="search")
     # seed 1 reads 1.6 kPa high: its match is 10^(-1.6/4) = 0.40 × the truth
     assert one.parameters["k_adh"] == pytest.approx(truth * 10 ** (-1.6 / 4), rel=0.03)
     calls.clear()
     four = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "four",
-                     relative=0.01, replicas=2, seed=1, search_replicas=4)
+                     relative=0.01, replicas=2, seed=1, search_replicas=4, final_from="search")
     assert four.converged and four.parameters["k_adh"] == pytest.approx(truth, rel=0.03)
     # the note says how many seeds a point needs for this tolerance: ⌈(sd / 0.072 kPa)²⌉
     tolerance = target.tolerance("tau_c_kpa", 1.0, 0.01)
@@ -281,7 +281,8 @@ def test_a_card_value_that_meets_the_target_gets_its_uncertainty_from_a_slope_pr
     target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(truth / 1e6)}, "synthetic")
     start = test_material.with_(k_adh=truth)
     params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
-    kwargs = dict(relative=0.01, replicas=2, seed=1, search_replicas=4)
+    # the search's point (the line meets the target right at the runs' edge, a tie)
+    kwargs = dict(relative=0.01, replicas=2, seed=1, search_replicas=4, final_from="search")
     bare = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "bare", slope_probe=False,
                      **kwargs)
     assert bare.converged and "meets the target" in bare.message
@@ -301,7 +302,7 @@ def test_a_card_value_that_meets_the_target_gets_its_uncertainty_from_a_slope_pr
     # the target at the truth exactly; its interval holds the truth
     line = probed.facts["line_through_all_runs"]
     assert line["runs"] == 10 and line["value"] == pytest.approx(truth, rel=1e-9)
-    assert line["low"] < truth < line["high"] and line["inside_runs"]
+    assert line["low"] < truth < line["high"]
     # a restart reuses every finished run, the probe's included
     calls.clear()
     calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "probed", **kwargs)
@@ -344,3 +345,62 @@ def test_seeds_for_tolerance_is_the_square_of_spread_over_tolerance():
     assert seeds_for_tolerance({"phi_e_deg": 2.0, "tau_c_kpa": 2.4}, target, 1.0, 0.1) == {"phi_e_deg": 4,
                                                                                             "tau_c_kpa": 4}
     assert seeds_for_tolerance({"phi_e_deg": float("nan")}, target, 1.0, 0.1) == {}
+
+
+def test_the_line_through_the_search_runs_decides_the_calibrated_value(monkeypatch, tmp_path, test_material):
+    """Two seeds per point, one of them 2.4 kPa high: the search stops at the first point
+    whose two-seed mean happens to meet the tolerance; the line through all its runs lands on
+    the truth, and the final point runs the search's seeds again plus the replicas there."""
+    from shearlab.calibrate import calibrate, line_inverse
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    offsets = {1: 1.2, 2: -1.2, 3: 0.9, 4: -0.9}  # pairs (1, 2) and (3, 4) average to 0
+    calls = _fake_runs(monkeypatch, offsets)
+    truth = 2e7
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(truth / 1e6)}, "synthetic")
+    start = test_material.with_(k_adh=3e6)
+    params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    # a loose tolerance (10 % of 7.2 kPa) lets the search stop short of the truth
+    kwargs = dict(relative=0.10, replicas=2, seed=1, search_replicas=2)
+    searched = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "s", final_from="search",
+                         **kwargs)
+    calls.clear()
+    lined = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "l", **kwargs)
+    assert lined.facts["final_from"] == "line" and searched.facts["final_from"] == "search"
+    # the search's runs are paired seeds whose offsets cancel: the line is the true response
+    search = lined.evaluations[lined.evaluations.role == "search"]
+    line = line_inverse(search.k_adh, search.tau_c_kpa, target.values["tau_c_kpa"], log=True)
+    assert lined.facts["line_through_search_runs"]["value"] == pytest.approx(line["value"], rel=1e-12)
+    assert lined.parameters["k_adh"] == pytest.approx(truth, rel=1e-6)
+    assert abs(math.log10(searched.parameters["k_adh"] / truth)) > 0.01  # the search's point is off
+    # at the line's value: the search's seeds 1, 2 again, then seeds 3, 4 as replicas
+    final = lined.evaluations[lined.evaluations.k_adh == lined.parameters["k_adh"]]
+    assert sorted(final.seed) == [1, 2, 3, 4]
+    assert sorted(final.role) == ["final", "final", "replica", "replica"]
+    assert lined.facts["replicas"]["tau_c_kpa"]["mean"] == pytest.approx(target.values["tau_c_kpa"], abs=1e-9)
+    assert "from the line through the search's" in lined.message
+    # the card and its provenance carry the line's value; a restart runs nothing again
+    import yaml
+
+    card = yaml.safe_load((tmp_path / "l" / "calibrated.yaml").read_text())
+    assert card["contact"]["k_adh_n_per_m_pow_n"] == pytest.approx(truth, rel=1e-6)
+    assert card["calibration"]["final_from"] == "line"
+    calls.clear()
+    calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "l", **kwargs)
+    assert calls == []
+    # the crossing lies past the runs (both points below the truth); without the reach the
+    # line is not followed there and the search's point stays
+    import shearlab.calibrate
+
+    monkeypatch.setattr(shearlab.calibrate, "LINE_REACH", 0.0)
+    strict = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "strict", **kwargs)
+    assert strict.facts["final_from"] == "search"
+    assert strict.parameters["k_adh"] == pytest.approx(searched.parameters["k_adh"], rel=1e-12)
+
+
+def test_final_from_is_checked():
+    from shearlab.calibrate import check_search_options
+
+    with pytest.raises(InputError, match="--final = 'middle': allowed line or search"):
+        check_search_options(10, 2, 1.0, 0.1, final_from="middle")

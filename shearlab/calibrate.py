@@ -693,12 +693,31 @@ def _plot(result: CalibrationResult, out: Path) -> None:
         ax.plot(sigma, c + math.tan(math.radians(t.values["phi_lin_deg"])) * sigma, "--", color="C3",
                 label=f"target φlin {t.values['phi_lin_deg']:g}°" + ("" if "tau_c_kpa" in t.values
                                                                    else " (through the calibrated τc)"))
+    if "phi_e_deg" in t.values or "tau_c_kpa" in t.values:
+        # what φe is: the line through the origin tangent to the preshear's Mohr circle
+        centre, radius = (locus.sigma_1_kpa + locus.sigma_2_kpa) / 2, (locus.sigma_1_kpa - locus.sigma_2_kpa) / 2
+        angle = np.linspace(0.0, math.pi, 181)
+        ax.plot(centre + radius * np.cos(angle), radius * np.sin(angle), "-", color="C0", lw=0.8,
+                label="calibrated: preshear Mohr circle")
+        reach = np.linspace(0, centre, 50)  # to above the tangency, not across the page
+        ax.plot(reach, math.tan(math.radians(locus.phi_e_deg)) * reach, ":", color="C0",
+                label=f"calibrated: effective yield locus, φe {locus.phi_e_deg:.1f}° (this run)")
+        if "phi_e_deg" in t.values:
+            ax.plot(reach, math.tan(math.radians(t.values["phi_e_deg"])) * reach, "--", color="C3",
+                    label=f"target φe {t.values['phi_e_deg']:g}°")
+    if "tau_c_kpa" in t.values and t.points is None:
+        ax.plot([0.0], [t.values["tau_c_kpa"]], "^", color="C3", label=f"target τc {t.values['tau_c_kpa']:g} kPa")
     ax.set_xlabel("normal stress σ [kPa]")
     ax.set_ylabel("shear stress τ [kPa]")
     ax.set_xlim(0, None)
     ax.set_ylim(0, None)
+    if "phi_e_deg" in t.values:
+        top = max(1.25 * (locus.sigma_1_kpa - locus.sigma_2_kpa) / 2, 1.15 * float(points.tau_kpa.max()))
+        ax.set_xlim(0, 1.05 * locus.sigma_1_kpa)
+        ax.set_ylim(0, top)
+        ax.set_aspect("equal", adjustable="box")  # the tangency is seen only at equal scales
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # below: off the data
     ax.set_title(f"{result.material.name} at σpre {t.sigma_pre_kpa:g} kPa")
     n_search = len(result.facts["search_seeds"])
     rows = [["output", "target", "search seed" if n_search == 1 else f"search ({n_search} seeds)",
@@ -715,15 +734,15 @@ def _plot(result: CalibrationResult, out: Path) -> None:
                      + ("" if u is None else f" ± {u:.2g}")])
     line = result.facts.get("line_through_all_runs")
     if line is not None:
-        rows.append([f"{n}: line, {line['runs']} runs", "–", f"{line['value']:.3g}",
+        rows.append([f"{n}: line ({line['runs']} runs)", "–", f"{line['value']:.3g}",
                      f"95 %: {line['low']:.2g} … {line['high']:.2g}"])
-    at_final = (f"{len(result.replicas)} at the line's value" if from_line
+    at_final = (f"{len(result.replicas)} at the line" if from_line
                 else f"{len(result.replicas) - n_search} replicas")
     rows.append(["runs / wall time", "", f"{result.facts['evaluations']} × {n_search} + {at_final}",
                  f"{result.facts['wall_time_s']:.0f} s"])
     tab.axis("off")
     table = tab.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="left",
-                      colWidths=[0.27, 0.13, 0.24, 0.36])
+                      colWidths=[0.29, 0.1, 0.25, 0.36])
     table.auto_set_font_size(False)
     table.set_fontsize(8)
     table.scale(1, 1.4)
@@ -731,7 +750,7 @@ def _plot(result: CalibrationResult, out: Path) -> None:
     note = textwrap.fill(result.message, 70) if result.message else ""
     tab.set_title(f"{status}, fidelity {result.facts['fidelity']}" + (f"\n{note}" if note else ""), fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "comparison.png", dpi=120)
+    fig.savefig(out / "comparison.png", dpi=120, bbox_inches="tight")  # the legend below the axes included
     with PdfPages(out / "comparison.pdf") as pdf:
-        pdf.savefig(fig)
+        pdf.savefig(fig, bbox_inches="tight")
     plt.close(fig)

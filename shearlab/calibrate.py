@@ -268,6 +268,19 @@ FINAL_FROM = ("line", "search")  # where the calibrated value comes from (``fina
 # coordinate): a search that stops on one side of the target leaves the crossing a little
 # beyond its runs; farther out, the straight line is a guess and the search's point stays
 LINE_REACH = 0.5
+# the locus flag that marks a shear point above the preshear point (analysis.locus): the yield
+# locus then crosses the steady-state Mohr circle and φe comes out high (at quick fidelity in
+# about half the runs, 6–10° above the others; counted at the final point, not dropped)
+TAU_ABOVE_PRESHEAR = "shear_tau_above_preshear"
+
+
+def _run_flags(folder: Path) -> str:
+    """The locus flag codes of a finished run (its ``evaluation.json``), ``;``-joined."""
+    try:
+        loci = json.loads((folder / "evaluation.json").read_text())["loci"]
+    except (OSError, ValueError, KeyError):
+        return ""
+    return ";".join(f["code"] for locus in loci for f in locus.get("flags", []))
 
 
 def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, relative: float,
@@ -312,6 +325,8 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         key = _key({**values, "seed": run_seed})
         if key in cache:
             row = dict(cache[key], role=role)
+            if not isinstance(row.get("flags"), str):  # a log written before the flags column
+                row["flags"] = _run_flags(out / str(row["folder"]))
         else:
             index = len(cache)
             folder = out / "runs" / f"{index:02d}-seed{run_seed}"
@@ -325,7 +340,8 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
                                  f"allowed: a protocol with at least 3 shear points")
             row = {"key": key, "index": index, "role": role, "seed": run_seed, "folder": str(folder.relative_to(out)),
                    **values, **{n: float(getattr(locus, n)) for n in OUTPUTS},
-                   "wall_time_s": result.facts["wall_time_s"], "task_time_s": time.perf_counter() - t0}
+                   "wall_time_s": result.facts["wall_time_s"], "task_time_s": time.perf_counter() - t0,
+                   "flags": ";".join(f.code for f in getattr(locus, "flags", ()))}
             row.update({f"r_{n}": r for n, r in _residuals(row, target, angle_deg, relative).items()})
             cache[key] = row
             pd.DataFrame(list(cache.values())).to_csv(log_path, index=False)
@@ -415,6 +431,9 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     uncertainty = _parameter_uncertainty(pd.DataFrame(unique_points), parameters, final, target,
                                          spread_of_point)
     mean = {n: float(reps[n].mean()) for n in OUTPUTS}
+    # loci with a shear point above the preshear point: their φe is not the same quantity
+    flagged = reps.get("flags", pd.Series([""] * len(reps))).fillna("").str.contains(TAU_ABOVE_PRESHEAR)
+    valid = reps[~flagged.to_numpy()]
     distinct_runs = list({r["key"]: r for r in rows}.values())  # each once (a cached run comes back)
     line = line_through(rows)
     replica_residuals = _residuals(mean, target, angle_deg, relative)
@@ -432,6 +451,10 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         name, n = max(seeds_needed.items(), key=lambda item: item[1])
         message += (f"; the final point's {len(reps)} seeds scatter by sd {spread[name]:.3g} in {name}: a search "
                     f"point's mean is within the tolerance of its noise with {n} seeds (--search-replicas {n})")
+    if flagged.any():
+        message += (f"; {int(flagged.sum())} of the final point's {len(reps)} loci have a shear point above their "
+                    f"preshear τ ({TAU_ABOVE_PRESHEAR}), which puts φe high; without them φe "
+                    + (f"{valid.phi_e_deg.mean():.1f}" if len(valid) else "has no run"))
     message = message.removeprefix("; ")
     calibrated = material.with_(**{PARAMETERS[n][0]: v for n, v in final.items()})
     facts = {
@@ -449,6 +472,10 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         "residuals_search": {n: best[f"r_{n}"] for n in target.values},
         "replicas": {n: {"mean": mean[n], "spread": spread[n]} for n in OUTPUTS},
         "residuals_replica_mean": replica_residuals,
+        "final_point_flagged": {TAU_ABOVE_PRESHEAR: int(flagged.sum()), "runs": len(reps)},
+        "replicas_without_flagged": {n: {"mean": float(valid[n].mean()) if len(valid) else None,
+                                         "spread": float(valid[n].std(ddof=1)) if len(valid) > 1 else None}
+                                     for n in OUTPUTS},
         "final_from": final_source,
         "line_through_search_runs": line_search,
         "line_through_all_runs": line,

@@ -96,6 +96,13 @@ def calibrate_command(
         spread = f" ± {rep['spread']:.2f} over {seeds} seeds" if seeds > 1 else " (one seed: no spread; --replicas)"
         typer.echo(f"  {name}: {rep['mean']:.2f}{spread}"
                    + (f" (target {goal.values[name]:g})" if name in goal.values else ""))
+    flagged = result.facts["final_point_flagged"]
+    if flagged["shear_tau_above_preshear"]:
+        clean = result.facts["replicas_without_flagged"]["phi_e_deg"]
+        typer.echo(f"  {flagged['shear_tau_above_preshear']} of {flagged['runs']} loci at the final point have a shear "
+                   f"point above the preshear τ (φe high there); without them φe "
+                   + ("has no run" if clean["mean"] is None else f"{clean['mean']:.2f}"
+                      + ("" if clean["spread"] is None else f" ± {clean['spread']:.2f}")))
     line = result.facts.get("line_through_all_runs")
     if line is not None:
         (name, _value), = result.parameters.items()

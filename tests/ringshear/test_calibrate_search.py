@@ -3,6 +3,7 @@ each a known function of the parameters, so the answer is known exactly."""
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -186,12 +187,13 @@ def test_parameters_and_bounds_are_checked(test_material):
 
 
 class _FakeLocus:
-    def __init__(self, tau_c_kpa, phi_lin_deg):
+    def __init__(self, tau_c_kpa, phi_lin_deg, flags=()):
         self.tau_c_kpa, self.phi_lin_deg, self.phi_e_deg = tau_c_kpa, phi_lin_deg, phi_lin_deg + 15.0
         self.rho_b_kg_m3 = 1000.0  # as in the points the fake run writes
+        self.flags = flags
 
 
-def _fake_runs(monkeypatch, offsets):
+def _fake_runs(monkeypatch, offsets, flagged_seeds=()):
     """``run_test`` replaced by a known response: τc = 2 + 4 log10(k_adh / 1e6) kPa plus a
     fixed offset per seed (the replica noise, known exactly); writes the points a report reads."""
     import shearlab.run
@@ -208,8 +210,13 @@ def _fake_runs(monkeypatch, offsets):
             out / "points.csv", index=False)
         calls.append((material.k_adh, seed))
 
+        from shearlab.analysis.flags import Flag
+
+        flags = (Flag("shear_tau_above_preshear", "a shear point above"),) if seed in flagged_seeds else ()
+        (out / "evaluation.json").write_text(json.dumps({"loci": [{"flags": [{"code": f.code} for f in flags]}]}))
+
         class Result:
-            locus = _FakeLocus(tau_c, 40.0)
+            locus = _FakeLocus(tau_c, 40.0, flags)
             facts = {"wall_time_s": 1.0}
 
         return Result()
@@ -404,3 +411,33 @@ def test_final_from_is_checked():
 
     with pytest.raises(InputError, match="--final = 'middle': allowed line or search"):
         check_search_options(10, 2, 1.0, 0.1, final_from="middle")
+
+
+def test_loci_with_a_shear_point_above_the_preshear_are_counted_at_the_final_point(monkeypatch, tmp_path,
+                                                                                   test_material):
+    """Their φe is not the same quantity (the locus crosses the steady-state circle): the
+    calibration counts them and gives the final point's statistics without them too, also
+    for a log written before the flags column (read from each run's evaluation.json)."""
+    from shearlab.calibrate import calibrate
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    offsets = {1: 0.0, 2: 0.0, 3: 2.0, 4: -1.0, 5: 1.0}
+    _fake_runs(monkeypatch, offsets, flagged_seeds={3, 5})
+    truth = 2e7
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(truth / 1e6)}, "synthetic")
+    start = test_material.with_(k_adh=truth)
+    params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    kwargs = dict(relative=0.01, replicas=4, seed=1, slope_probe=False, final_from="search")
+    result = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "c", **kwargs)
+    assert result.facts["final_point_flagged"] == {"shear_tau_above_preshear": 2, "runs": 5}
+    clean = result.facts["replicas_without_flagged"]["tau_c_kpa"]
+    assert clean["mean"] == pytest.approx(target.values["tau_c_kpa"] + np.mean([0.0, 0.0, -1.0]), abs=1e-9)
+    assert clean["spread"] == pytest.approx(np.std([0.0, 0.0, -1.0], ddof=1), rel=1e-9)
+    assert "2 of the final point's 5 loci have a shear point above their preshear" in result.message
+    log = pd.read_csv(tmp_path / "c" / "evaluations.csv")
+    assert sorted(log[log["flags"].fillna("") != ""].seed) == [3, 5]
+    # an older log without the column: the flags come from the runs' evaluation.json
+    log.drop(columns="flags").to_csv(tmp_path / "c" / "evaluations.csv", index=False)
+    again = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "c", **kwargs)
+    assert again.facts["final_point_flagged"] == result.facts["final_point_flagged"]

@@ -357,11 +357,28 @@ class ShearToFailure:
             checkpoint({"frames": frames})
         model.set_shear_velocity(0.0)
         around = slice(max(0, peak - smooth), peak + smooth + 1)
+        if not reached:
+            note = f"no peak within {self.max_displacement_mm} mm: last τ taken"
+        elif dropped:
+            note = ""
+        else:  # the curve levelled off without falling: the point is the plateau's maximum
+            note = (f"{PLATEAU}: τ flat for {self.plateau_mm:g} mm after its maximum, no {self.peak_drop:.0%} drop "
+                    f"(the point is the plateau's highest smoothed τ)")
         return StageResult(label, "shear", rec, sigma_kpa=float(rec.sigma_kpa.iloc[around].mean()),
                            tau_kpa=float(tau[peak]), rho_b_kg_m3=float(rec.rho_b_kg_m3.iloc[around].mean()),
-                           reached=reached, note="" if reached else
-                           f"no peak within {self.max_displacement_mm} mm: last τ taken")
+                           reached=reached, note=note)
 
+    @staticmethod
+    def failure(result: StageResult) -> str:
+        """How a shear stage found its point: ``peak`` (τ fell ``peak_drop`` below its
+        maximum), ``plateau`` (τ stopped rising without falling) or ``none`` (the
+        displacement limit came first)."""
+        if not result.reached:
+            return "none"
+        return PLATEAU if result.note.startswith(PLATEAU) else "peak"
+
+
+PLATEAU = "plateau"  # the note's first word for a shear point found on a plateau (ShearToFailure)
 
 STAGES = {"fill": Fill, "consolidate": Consolidate, "preshear": Preshear, "unload": Unload,
           "shear": ShearToFailure}

@@ -254,15 +254,9 @@ class Preshear:
             moved = float(rec.shear_displacement_mm.iloc[-1] - start)
             status = f"τ {rec.tau_kpa.iloc[-window_samples:].mean():.2f} kPa at {moved:.1f} mm"
             progress(label, min(1.0, len(frames) / max_windows), status)
-            if len(frames) >= max(2, self.windows, min_windows):
-                recent = pd.concat(frames[-self.windows:], ignore_index=True)
-                mean = abs(float(recent.tau_kpa.mean()))
-                slope = np.polyfit(recent.shear_displacement_mm, recent.tau_kpa, 1)[0]
-                change = abs(frames[-1].tau_kpa.mean() - frames[-2].tau_kpa.mean())
-                tol = fidelity.steady_tolerance * mean
-                if abs(slope) * self.window_mm <= tol and change <= tol:
-                    reached = True
-                    break
+            if len(frames) >= min_windows and self.steady(frames, fidelity.steady_tolerance):
+                reached = True
+                break
             if len(frames) >= max_windows:
                 break
             checkpoint({"frames": frames, "start": start})
@@ -272,6 +266,20 @@ class Preshear:
                            tau_kpa=float(last.tau_kpa.mean()), rho_b_kg_m3=float(last.rho_b_kg_m3.mean()),
                            reached=reached, note="" if reached else
                            f"no steady state within {self.max_displacement_mm} mm")
+
+    def steady(self, frames: list[pd.DataFrame], tolerance: float) -> bool:
+        """The steady-state test on the windows so far (each a frame with
+        ``shear_displacement_mm`` and ``tau_kpa``): over the last ``windows`` windows the
+        least-squares trend of τ changes it by at most ``tolerance`` × their mean τ per window,
+        and the last two window means differ by at most that too. (Also replayed on recorded
+        preshears by ``bench/preshear_criterion.py``.)"""
+        if len(frames) < max(2, self.windows):
+            return False
+        recent = pd.concat(frames[-self.windows:], ignore_index=True)
+        tol = tolerance * abs(float(recent.tau_kpa.mean()))
+        slope = np.polyfit(recent.shear_displacement_mm, recent.tau_kpa, 1)[0]
+        change = abs(frames[-1].tau_kpa.mean() - frames[-2].tau_kpa.mean())
+        return abs(slope) * self.window_mm <= tol and change <= tol
 
 
 @dataclass(frozen=True)

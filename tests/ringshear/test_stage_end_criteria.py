@@ -1,5 +1,6 @@
-"""How ShearToFailure finds its point, on scripted τ curves (no DEM): a peak that falls, a
-curve that levels off (a plateau), and one that never stops rising (the displacement limit)."""
+"""The stages' end criteria on scripted τ curves (no DEM): how ShearToFailure finds its point
+(a peak that falls, a curve that levels off, one that never stops rising) and when the
+preshear's steady-state test holds."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import pandas as pd
 import pytest
 
 from shearlab.fidelity import Fidelity
-from shearlab.protocol import ShearToFailure
+from shearlab.protocol import Preshear, ShearToFailure
 from shearlab.run import shear_points_frame
 
 VELOCITY_MM_S = 10.0
@@ -74,3 +75,25 @@ def test_a_curve_that_keeps_rising_stops_at_the_limit(fidelity):
     result = _shear(lambda d: 10.0 - 8.0 * np.exp(-d / 0.5), fidelity, max_displacement_mm=5.0)
     assert ShearToFailure.failure(result) == "none" and not result.reached
     assert "no peak within 5.0 mm" in result.note
+
+
+def _windows(tau_per_window, window_mm=2.0, samples=20, noise=0.0, seed=0):
+    rng = np.random.default_rng(seed)
+    frames, start = [], 0.0
+    for level in tau_per_window:
+        mm = start + np.linspace(window_mm / samples, window_mm, samples)
+        frames.append(pd.DataFrame({"shear_displacement_mm": mm, "tau_kpa": level + rng.normal(0.0, noise, samples)}))
+        start += window_mm
+    return frames
+
+
+def test_the_preshear_is_steady_only_when_its_trend_and_last_step_are_within_the_tolerance():
+    stage = Preshear(sigma_kpa=10.0)  # 3 windows of 2 mm
+    assert stage.steady(_windows([20.0, 30.0, 30.0, 30.0]), 0.03)
+    assert not stage.steady(_windows([30.0, 30.0]), 0.03)  # fewer windows than the trend needs
+    # 2 % per window: within 3 %, not within 1 %
+    rising = _windows([29.4, 30.0, 30.6])
+    assert stage.steady(rising, 0.03) and not stage.steady(rising, 0.01)
+    # a trend just within the tolerance, but a last step of 4 %: not steady
+    assert not stage.steady(_windows([30.6, 29.4, 30.0, 31.2]), 0.03)
+    assert Preshear(sigma_kpa=10.0, windows=5).steady(_windows([30.0] * 5, noise=0.3), 0.03)

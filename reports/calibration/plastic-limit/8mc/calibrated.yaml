@@ -59,25 +59,35 @@ calibration:
   residuals_search:
     phi_e_deg: 0.4042
   residuals_replica_mean:
-    phi_e_deg: 2.2744
+    phi_e_deg: 6.5453
   parameters:
     k_adh:
       value: 729907000.0
-      uncertainty: 166000000.0
+      uncertainty: 240000000.0
       card_key: contact.k_adh_n_per_m_pow_n
   evaluations: 4
-  line_through_all_runs:
-    value: 666000000.0
-    low: 498200000.0
-    high: 890200000.0
-    slope: 36.97
+  final_from: search
+  line_through_search_runs:
+    value: 698700000.0
+    low: 488100000.0
+    high: 1000000000.0
+    slope: 38.13
     inside_runs: true
-    runs: 10
+    runs: 8
+  line_through_all_runs:
+    value: 513900000.0
+    low: 357400000.0
+    high: 738800000.0
+    slope: 31.74
+    inside_runs: false
+    runs: 18
   search_seeds:
   - 1
   - 2
-  wall_time_s: 3212.8
-  note: 'the replica mean is outside the tolerance (the search''s seed met it): the
-    tolerance is below the replica noise at this fidelity; the final point''s 4 seeds
-    scatter by sd 3.24 in phi_e_deg: a search point''s mean is within the tolerance
-    of its noise with 11 seeds (--search-replicas 11)'
+  wall_time_s: 8118.8
+  note: 'the final point''s replica mean is outside the tolerance (the search''s seeds
+    met it): the tolerance is below the replica noise at this fidelity; the final
+    point''s 12 seeds scatter by sd 4.68 in phi_e_deg: a search point''s mean is within
+    the tolerance of its noise with 22 seeds (--search-replicas 22); 7 of the final
+    point''s 12 loci have a shear point above their preshear τ (shear_tau_above_preshear),
+    which puts φe high; without them φe 49.8'

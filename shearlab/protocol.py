@@ -64,13 +64,17 @@ class StageResult:
     rho_b_kg_m3: float | None = None
     reached: bool = True  # the end condition was met (False: stopped at the stage's limit)
     note: str = ""
+    # a shear stage: how its point was found, "peak" (τ fell peak_drop below its maximum),
+    # "plateau" (τ stopped rising without falling: the plateau's highest smoothed τ) or "none"
+    # (the displacement limit came first); "" for other stages and for runs before 2026-12-21
+    failure: str = ""
     wall_time_s: float = 0.0
     steps: int = 0
 
     def summary(self) -> dict:
         return {"label": self.label, "kind": self.kind, "sigma_kpa": self.sigma_kpa,
                 "tau_kpa": self.tau_kpa, "rho_b_kg_m3": self.rho_b_kg_m3, "reached": self.reached,
-                "note": self.note, "wall_time_s": self.wall_time_s, "steps": self.steps}
+                "note": self.note, "failure": self.failure, "wall_time_s": self.wall_time_s, "steps": self.steps}
 
 
 def _advance(model: CellModel, steps: int, samples: int, label: str) -> pd.DataFrame:
@@ -366,27 +370,16 @@ class ShearToFailure:
         model.set_shear_velocity(0.0)
         around = slice(max(0, peak - smooth), peak + smooth + 1)
         if not reached:
-            note = f"no peak within {self.max_displacement_mm} mm: last τ taken"
+            failure, note = "none", f"no peak within {self.max_displacement_mm} mm: last τ taken"
         elif dropped:
-            note = ""
+            failure, note = "peak", ""
         else:  # the curve levelled off without falling: the point is the plateau's maximum
-            note = (f"{PLATEAU}: τ flat for {self.plateau_mm:g} mm after its maximum, no {self.peak_drop:.0%} drop "
-                    f"(the point is the plateau's highest smoothed τ)")
+            failure, note = "plateau", (f"τ flat for {self.plateau_mm:g} mm after its maximum, no "
+                                        f"{self.peak_drop:.0%} drop: the point is the plateau's highest smoothed τ")
         return StageResult(label, "shear", rec, sigma_kpa=float(rec.sigma_kpa.iloc[around].mean()),
                            tau_kpa=float(tau[peak]), rho_b_kg_m3=float(rec.rho_b_kg_m3.iloc[around].mean()),
-                           reached=reached, note=note)
+                           reached=reached, note=note, failure=failure)
 
-    @staticmethod
-    def failure(result: StageResult) -> str:
-        """How a shear stage found its point: ``peak`` (τ fell ``peak_drop`` below its
-        maximum), ``plateau`` (τ stopped rising without falling) or ``none`` (the
-        displacement limit came first)."""
-        if not result.reached:
-            return "none"
-        return PLATEAU if result.note.startswith(PLATEAU) else "peak"
-
-
-PLATEAU = "plateau"  # the note's first word for a shear point found on a plateau (ShearToFailure)
 
 STAGES = {"fill": Fill, "consolidate": Consolidate, "preshear": Preshear, "unload": Unload,
           "shear": ShearToFailure}

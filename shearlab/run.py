@@ -40,7 +40,7 @@ from shearlab.cell import CellModel, RingShearCell, build_cell
 from shearlab.errors import InputError, SimulationError
 from shearlab.fidelity import Fidelity
 from shearlab.material import Material
-from shearlab.protocol import PLATEAU, Progress, ShearToFailure, StageResult, YieldLocusTest, _no_progress
+from shearlab.protocol import Progress, StageResult, YieldLocusTest, _no_progress
 from shearlab.tasks import TaskFailure, check_scheduler, run_tasks
 from shearlab.vtk import write_particles_vtk
 
@@ -101,7 +101,7 @@ class Result:
         for stage in f["stages"]:
             if not stage["reached"]:
                 facts[f"stage {stage['label']}"] = f"end condition not reached: {stage['note']}"
-        on_plateau = [s["label"] for s in f["stages"] if s["kind"] == "shear" and s["note"].startswith(PLATEAU)]
+        on_plateau = [s["label"] for s in f["stages"] if s.get("failure") == "plateau"]
         if on_plateau:
             facts["shear points on a plateau"] = (f"{', '.join(on_plateau)}: τ levelled off without a peak; the "
                                                   f"point is the plateau's highest smoothed τ")
@@ -122,13 +122,13 @@ class Result:
 
 def shear_points_frame(stages: list[StageResult], locus: str) -> pd.DataFrame:
     """The measured points; ``failure`` says how a shear point was found (``peak``,
-    ``plateau``, ``none``: :meth:`ShearToFailure.failure`; empty for a preshear point)."""
+    ``plateau``, ``none``: ``StageResult.failure``; empty for a preshear point)."""
     rows = []
     for s in stages:
         if s.kind in ("preshear", "shear") and s.tau_kpa is not None:
             rows.append({"locus": locus, "kind": s.kind, "sigma_kpa": s.sigma_kpa, "tau_kpa": s.tau_kpa,
                          "rho_b_kg_m3": s.rho_b_kg_m3, "stage": s.label, "reached": s.reached,
-                         "failure": ShearToFailure.failure(s) if s.kind == "shear" else ""})
+                         "failure": s.failure})
     return pd.DataFrame(rows)
 
 

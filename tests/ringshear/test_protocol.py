@@ -63,13 +63,11 @@ def test_small_locus_stages_and_outputs(finished_run, test_material):
     assert {"time_s", "sigma_kpa", "tau_kpa", "lid_height_mm", "rho_b_kg_m3",
             "shear_displacement_mm", "stage"} <= set(records.columns)
     # how each shear point was found, in points.csv and, for plateaus, in the report's facts
-    from shearlab.protocol import ShearToFailure
-
     written = pd.read_csv(out / "points.csv").fillna("")
     shear = [s for s in result.stages if s.kind == "shear"]
-    assert written[written.kind == "shear"].failure.tolist() == [ShearToFailure.failure(s) for s in shear]
-    assert set(written.failure) <= {"", "peak", "plateau", "none"}
-    on_plateau = [s.label for s in shear if ShearToFailure.failure(s) == "plateau"]
+    assert written[written.kind == "shear"].failure.tolist() == [s.failure for s in shear]
+    assert set(written.failure) <= {"", "peak", "plateau", "none"} and all(s.failure for s in shear)
+    on_plateau = [s.label for s in shear if s.failure == "plateau"]
     assert ("shear points on a plateau" in result.report_facts()) == bool(on_plateau)
 
 

@@ -58,13 +58,13 @@ def _shear(curve, fidelity, **options):
 
 def test_a_peak_that_falls_is_a_peak(fidelity):
     result = _shear(lambda d: 8.0 * np.exp(-((d - 3.0) / 2.0) ** 2) + 2.0, fidelity)
-    assert ShearToFailure.failure(result) == "peak" and result.note == ""
+    assert result.failure == "peak" and result.note == ""
     assert result.tau_kpa == pytest.approx(10.0, abs=0.05)  # the smoothed peak (0.5 mm window)
 
 
 def test_a_curve_that_levels_off_is_a_plateau(fidelity):
     result = _shear(lambda d: 1.0 + 9.0 * np.minimum(d / 2.0, 1.0), fidelity)  # flat at 10 kPa from 2 mm
-    assert ShearToFailure.failure(result) == "plateau" and result.note.startswith("plateau")
+    assert result.failure == "plateau" and "flat for 2 mm" in result.note
     assert result.reached and result.tau_kpa == pytest.approx(10.0, abs=0.05)
     frame = shear_points_frame([result], "L")
     assert frame.failure.tolist() == ["plateau"]
@@ -73,7 +73,7 @@ def test_a_curve_that_levels_off_is_a_plateau(fidelity):
 def test_a_curve_that_keeps_rising_stops_at_the_limit(fidelity):
     # slowly, as a hardening bed's does: it never levels off for the plateau's 2 mm
     result = _shear(lambda d: 10.0 - 8.0 * np.exp(-d / 0.5), fidelity, max_displacement_mm=5.0)
-    assert ShearToFailure.failure(result) == "none" and not result.reached
+    assert result.failure == "none" and not result.reached
     assert "no peak within 5.0 mm" in result.note
 
 

@@ -59,25 +59,35 @@ calibration:
   residuals_search:
     phi_e_deg: -0.7361
   residuals_replica_mean:
-    phi_e_deg: -3.142
+    phi_e_deg: -1.5767
   parameters:
     k_adh:
       value: 712000000.0
-      uncertainty: 115000000.0
+      uncertainty: 142000000.0
       card_key: contact.k_adh_n_per_m_pow_n
   evaluations: 2
-  line_through_all_runs:
-    value: 943900000.0
-    low: 467700000.0
-    high: 1905000000.0
-    slope: 25.66
+  final_from: search
+  line_through_search_runs:
+    value: 748800000.0
+    low: 353100000.0
+    high: 1588000000.0
+    slope: 33.65
     inside_runs: false
-    runs: 6
+    runs: 4
+  line_through_all_runs:
+    value: 800900000.0
+    low: 628200000.0
+    high: 1021000000.0
+    slope: 30.86
+    inside_runs: false
+    runs: 14
   search_seeds:
   - 1
   - 2
-  wall_time_s: 2204.8
-  note: 'the replica mean is outside the tolerance (the search''s seed met it): the
-    tolerance is below the replica noise at this fidelity; the final point''s 4 seeds
-    scatter by sd 3.33 in phi_e_deg: a search point''s mean is within the tolerance
-    of its noise with 12 seeds (--search-replicas 12)'
+  wall_time_s: 5221.5
+  note: 'the final point''s replica mean is outside the tolerance (the search''s seeds
+    met it): the tolerance is below the replica noise at this fidelity; the final
+    point''s 12 seeds scatter by sd 4.12 in phi_e_deg: a search point''s mean is within
+    the tolerance of its noise with 17 seeds (--search-replicas 17); 6 of the final
+    point''s 12 loci have a shear point above their preshear τ (shear_tau_above_preshear),
+    which puts φe high; without them φe 43.2'

@@ -26,8 +26,9 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   DEM is chaotic, so the packings still part as the parameters change, and the rest of the
   noise remains: see below).
 * **The calibrated value** (``final_from``, CLI ``--final``): by default where the
-  least-squares line through every run of the search (:func:`line_inverse`; log10 k_adh)
-  meets the target, when it does so inside the bounds and between the runs or at most half
+  least-squares line through every run of the search (:func:`line_inverse`; log10 k_adh),
+  and every other seed the out folder's log holds at the search's points (a restart with
+  more seeds there, or after a ``final_from='search'`` calibration's replicas), meets the target, when it does so inside the bounds and between the runs or at most half
   their span beyond them (``LINE_REACH``; a search that stops on one side leaves the
   crossing a little past its last point): every seed of
   every point counts, so a point whose mean met the target by chance does not decide it (at
@@ -405,9 +406,22 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         runs = list({r["key"]: r for r in runs}.values())  # each run once (a cached run comes back)
         return line_inverse([r[p.name] for r in runs], [r[name] for r in runs], goal, p.log)
 
-    # the calibrated value: where the line through every run of the search meets the target
-    # (all its seeds count, so one lucky mean does not decide), or the search's best point
-    line_search = line_through(rows)
+    def point_key(run: dict) -> str:
+        return _key({p.name: run[p.name] for p in parameters})
+
+    # runs an earlier invocation logged at the search's points (replicas of a `--final search`
+    # calibration, more seeds there): every seed at a searched value is evidence for the line;
+    # the runs at the line's own value are not, so a restart finds the same line
+    searched = {point_key(r) for r in rows}
+    seen = {r["key"] for r in rows}
+    earlier = sorted((dict(r) for r in cache.values() if r["key"] not in seen and point_key(r) in searched),
+                     key=lambda r: r["index"])
+    for r in earlier:
+        if not isinstance(r.get("flags"), str):  # a log written before the flags column
+            r["flags"] = _run_flags(out / str(r["folder"]))
+    # the calibrated value: where the line through every run at the search's points meets the
+    # target (all their seeds count, so one lucky mean does not decide), or the search's best point
+    line_search = line_through(rows + earlier)
     final_source = "search"
     if final_from == "line" and line_search is not None:
         p = parameters[0]
@@ -434,12 +448,13 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     # loci with a shear point above the preshear point: their φe is not the same quantity
     flagged = reps.get("flags", pd.Series([""] * len(reps))).fillna("").str.contains(TAU_ABOVE_PRESHEAR)
     valid = reps[~flagged.to_numpy()]
-    distinct_runs = list({r["key"]: r for r in rows}.values())  # each once (a cached run comes back)
-    line = line_through(rows)
+    distinct_runs = list({r["key"]: r for r in rows + earlier}.values())  # each once (a cached run comes back)
+    line = line_through(distinct_runs)
     replica_residuals = _residuals(mean, target, angle_deg, relative)
     if final_source == "line":
         (name_p, value), p = next(iter(final.items())), parameters[0]
-        message += (f"; calibrated {name_p} from the line through the search's {line_search['runs']} runs: "
+        message += (f"; calibrated {name_p} from the line through the {line_search['runs']} runs at the search's "
+                    f"points: "
                     f"{value:.4g} (95 % {line_search['low']:.4g} … {line_search['high']:.4g}), the search's "
                     f"best point {best[name_p]:.4g}")
     if any(abs(r) > 1.0 for r in replica_residuals.values()) and (converged or final_source == "line"):
@@ -467,6 +482,7 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         "converged": converged, "message": message, "search_seed": seed, "search_seeds": search_seeds,
         "evaluations": search_points, "slope_probes": len(unique_points) - search_points,
         "runs": len(distinct_runs),
+        "more_seeds_at_search_points": len(earlier),  # logged there by an earlier invocation
         "search_point": {n: best[n] for n in OUTPUTS},  # one seed, or the mean of the search's seeds
         "search_point_parameters": {p.name: best[p.name] for p in parameters},
         "residuals_search": {n: best[f"r_{n}"] for n in target.values},
@@ -483,7 +499,7 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         "session_time_s": time.perf_counter() - t_start,
     }
     calibrated = calibrated.with_(calibration=_provenance(facts, material))
-    result = CalibrationResult(calibrated, final, uncertainty, pd.DataFrame(rows), reps, target, converged,
+    result = CalibrationResult(calibrated, final, uncertainty, pd.DataFrame(rows + earlier), reps, target, converged,
                                message, facts, out)
     _write(result)
     return result
@@ -765,7 +781,9 @@ def _plot(result: CalibrationResult, out: Path) -> None:
                      f"95 %: {line['low']:.2g} … {line['high']:.2g}"])
     at_final = (f"{len(result.replicas)} at the line" if from_line
                 else f"{len(result.replicas) - n_search} replicas")
-    rows.append(["runs / wall time", "", f"{result.facts['evaluations']} × {n_search} + {at_final}",
+    more = result.facts.get("more_seeds_at_search_points", 0)
+    rows.append(["runs / wall time", "", f"{result.facts['evaluations']} × {n_search}"
+                 + (f" + {more} more there" if more else "") + f" + {at_final}",
                  f"{result.facts['wall_time_s']:.0f} s"])
     tab.axis("off")
     table = tab.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="left",

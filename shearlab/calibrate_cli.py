@@ -85,7 +85,7 @@ def calibrate_command(
               code=3)
     for name, value in result.parameters.items():
         u = result.uncertainty[name]
-        source = (" from the line through the search's runs" if result.facts["final_from"] == "line"
+        source = (" from the line through the runs at the search's points" if result.facts["final_from"] == "line"
                   else " (the search's best point)")
         typer.echo(f"{name} = {value:.4g}" + ("" if u is None else f" ± {u:.2g}") + f" (SI){source}")
     seeds = len(result.replicas)

@@ -386,7 +386,7 @@ def test_the_line_through_the_search_runs_decides_the_calibrated_value(monkeypat
     assert sorted(final.seed) == [1, 2, 3, 4]
     assert sorted(final.role) == ["final", "final", "replica", "replica"]
     assert lined.facts["replicas"]["tau_c_kpa"]["mean"] == pytest.approx(target.values["tau_c_kpa"], abs=1e-9)
-    assert "from the line through the search's" in lined.message
+    assert "from the line through the 4 runs at the search's points" in lined.message
     # the card and its provenance carry the line's value; a restart runs nothing again
     import yaml
 
@@ -404,6 +404,55 @@ def test_the_line_through_the_search_runs_decides_the_calibrated_value(monkeypat
     strict = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "strict", **kwargs)
     assert strict.facts["final_from"] == "search"
     assert strict.parameters["k_adh"] == pytest.approx(searched.parameters["k_adh"], rel=1e-12)
+
+
+def test_a_restart_with_final_line_draws_its_line_through_the_earlier_replicas(monkeypatch, tmp_path,
+                                                                             test_material):
+    """A `--final search` calibration ran replicas at its point; the same folder restarted
+    with `--final line` draws the line through those seeds too (they are runs at a searched
+    value), runs the final point where that line meets the target, and a second restart runs
+    nothing (the final point's own runs are not at a searched value, so the line stays)."""
+    from shearlab.calibrate import calibrate, line_inverse
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    offsets = {1: 1.2, 2: -1.2, 3: 2.0, 4: 1.0, 5: 1.5, 6: -0.5}  # seeds 3-6 lie high, by +1 kPa on average
+    calls = _fake_runs(monkeypatch, offsets)
+    truth = 2e7
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(truth / 1e6)}, "synthetic")
+    start = test_material.with_(k_adh=3e6)
+    params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    out = tmp_path / "cal"
+    searched = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=out, final_from="search",
+                         relative=0.10, replicas=4, seed=1, search_replicas=2)
+    best = searched.parameters["k_adh"]
+    assert searched.facts["more_seeds_at_search_points"] == 0
+    calls.clear()
+    lined = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=out, relative=0.10, replicas=2,
+                      seed=1, search_replicas=2)
+    log = pd.read_csv(out / "evaluations.csv")
+    at_searched = log[log.role.isin(["search", "replica"]) & (log.k_adh.isin(searched.evaluations.k_adh))]
+    n_search = int((log.role == "search").sum())
+    assert len(at_searched) == n_search + 4
+    expected = line_inverse(at_searched.k_adh, at_searched.tau_c_kpa, target.values["tau_c_kpa"], log=True)
+    assert lined.facts["line_through_search_runs"]["runs"] == n_search + 4
+    assert lined.facts["line_through_search_runs"]["value"] == pytest.approx(expected["value"], rel=1e-12)
+    assert lined.facts["more_seeds_at_search_points"] == 4
+    # the replicas at the search's point lie high: the line moves below the searched runs' own line
+    own = line_inverse(log[log.role == "search"].k_adh, log[log.role == "search"].tau_c_kpa,
+                       target.values["tau_c_kpa"], log=True)
+    assert expected["value"] < own["value"]
+    assert lined.facts["final_from"] == "line" and lined.parameters["k_adh"] == pytest.approx(expected["value"])
+    assert lined.parameters["k_adh"] != pytest.approx(best)
+    # only the final point ran: seeds 1, 2 again and 3, 4 as replicas, at the line's value
+    assert sorted(seed for _, seed in calls) == [1, 2, 3, 4]
+    assert [k for k, _ in calls] == pytest.approx([lined.parameters["k_adh"]] * 4)
+    assert len(lined.evaluations) == len(log)  # every run counts in the comparison
+    calls.clear()
+    again = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=out, relative=0.10, replicas=2,
+                      seed=1, search_replicas=2)
+    assert calls == []
+    assert again.parameters["k_adh"] == pytest.approx(lined.parameters["k_adh"], rel=1e-12)
 
 
 def test_final_from_is_checked():

@@ -665,6 +665,11 @@ def line_inverse(values, outputs, target: float, log: bool) -> dict | None:
             "inside_runs": bool(x.min() <= at <= x.max()), "runs": int(len(x))}
 
 
+def _rounded(line: dict | None) -> dict | None:
+    """A line's figures to four digits, for the card's provenance."""
+    return None if line is None else {k: (float(f"{v:.4g}") if isinstance(v, float) else v) for k, v in line.items()}
+
+
 def _provenance(facts: dict, material: Material) -> dict:
     return {
         "by": "shearlab calibrate",
@@ -680,10 +685,7 @@ def _provenance(facts: dict, material: Material) -> dict:
                            "card_key": p["card_key"]} for n, p in facts["parameters"].items()},
         "evaluations": facts["evaluations"],
         "final_from": facts["final_from"],
-        "line_through_search_runs": None if facts["line_through_search_runs"] is None else {
-            k: (float(f"{v:.4g}") if isinstance(v, float) else v) for k, v in facts["line_through_search_runs"].items()},
-        "line_through_all_runs": None if facts["line_through_all_runs"] is None else {
-            k: (float(f"{v:.4g}") if isinstance(v, float) else v) for k, v in facts["line_through_all_runs"].items()},
+        **{name: _rounded(facts[name]) for name in ("line_through_search_runs", "line_through_all_runs")},
         "search_seeds": facts["search_seeds"],
         "wall_time_s": round(facts["wall_time_s"], 1),
         "note": facts["message"],

@@ -73,6 +73,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from shearlab.analysis.replicas import mean_interval
 from shearlab.errors import InputError
 from shearlab.fidelity import Fidelity
 from shearlab.material import Material
@@ -445,6 +446,10 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     uncertainty = _parameter_uncertainty(pd.DataFrame(unique_points), parameters, final, target,
                                          spread_of_point)
     mean = {n: float(reps[n].mean()) for n in OUTPUTS}
+    # does the final point hold the target beyond its noise? the 95 % interval of its mean
+    interval = {n: mean_interval(reps[n]) for n in OUTPUTS}
+    holds = {n: (bool(interval[n][0] <= goal <= interval[n][1]) if np.isfinite(interval[n][0]) else None)
+             for n, goal in target.values.items()}
     # loci with a shear point above the preshear point: their φe is not the same quantity
     flagged = reps.get("flags", pd.Series([""] * len(reps))).fillna("").str.contains(TAU_ABOVE_PRESHEAR)
     valid = reps[~flagged.to_numpy()]
@@ -461,6 +466,11 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         message += ("; the final point's replica mean is outside the tolerance" +
                     (" (the search's seeds met it)" if final_source == "search" else "") +
                     ": the tolerance is below the replica noise at this fidelity")
+    for n, inside in holds.items():
+        if inside is not None:
+            low, high = interval[n]
+            message += (f"; the target {n} {target.values[n]:g} lies {'inside' if inside else 'outside'} the 95 % "
+                        f"interval of the final point's mean over {len(reps)} seeds, {low:.3g} … {high:.3g}")
     seeds_needed = seeds_for_tolerance(spread, target, angle_deg, relative)
     if seeds_needed and max(seeds_needed.values()) > search_replicas:
         name, n = max(seeds_needed.items(), key=lambda item: item[1])
@@ -486,7 +496,9 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         "search_point": {n: best[n] for n in OUTPUTS},  # one seed, or the mean of the search's seeds
         "search_point_parameters": {p.name: best[p.name] for p in parameters},
         "residuals_search": {n: best[f"r_{n}"] for n in target.values},
-        "replicas": {n: {"mean": mean[n], "spread": spread[n]} for n in OUTPUTS},
+        "replicas": {n: {"mean": mean[n], "spread": spread[n], "low_95": interval[n][0], "high_95": interval[n][1]}
+                     for n in OUTPUTS},
+        "target_inside_final_interval": holds,
         "residuals_replica_mean": replica_residuals,
         "final_point_flagged": {TAU_ABOVE_PRESHEAR: int(flagged.sum()), "runs": len(reps)},
         "replicas_without_flagged": {n: {"mean": float(valid[n].mean()) if len(valid) else None,
@@ -680,6 +692,9 @@ def _provenance(facts: dict, material: Material) -> dict:
         "converged": facts["converged"],
         "residuals_search": {k: round(v, 4) for k, v in facts["residuals_search"].items()},
         "residuals_replica_mean": {k: round(v, 4) for k, v in facts["residuals_replica_mean"].items()},
+        "final_point_mean_95": {n: [float(f"{facts['replicas'][n][b]:.4g}") for b in ("low_95", "high_95")]
+                                for n in facts["target"] if n in facts["replicas"]},
+        "target_inside_final_interval": facts["target_inside_final_interval"],
         "parameters": {n: {"value": float(f"{p['value']:.6g}"),
                            "uncertainty": None if p["uncertainty"] is None else float(f"{p['uncertainty']:.3g}"),
                            "card_key": p["card_key"]} for n, p in facts["parameters"].items()},
@@ -766,11 +781,13 @@ def _plot(result: CalibrationResult, out: Path) -> None:
     ax.set_title(f"{result.material.name} at σpre {t.sigma_pre_kpa:g} kPa")
     n_search = len(result.facts["search_seeds"])
     rows = [["output", "target", "search seed" if n_search == 1 else f"search ({n_search} seeds)",
-             "final point: mean ± sd"]]
+             "final point: mean ± sd [95 % of the mean]"]]
     for n, label in OUTPUTS.items():
         rep = result.facts["replicas"][n]
         rows.append([label, f"{t.values[n]:.2f}" if n in t.values else "–", f"{result.facts['search_point'][n]:.2f}",
-                     f"{rep['mean']:.2f} ± {rep['spread']:.2f}" if np.isfinite(rep["spread"]) else f"{rep['mean']:.2f}"])
+                     (f"{rep['mean']:.2f} ± {rep['spread']:.2f}" if np.isfinite(rep["spread"]) else f"{rep['mean']:.2f}")
+                     + (f" [{rep['low_95']:.3g}, {rep['high_95']:.3g}]"
+                        if n in t.values and np.isfinite(rep.get("low_95", np.nan)) else "")])
     searched = result.facts.get("search_point_parameters", result.parameters)
     from_line = result.facts.get("final_from") == "line"
     for n, v in result.parameters.items():

@@ -94,8 +94,11 @@ def calibrate_command(
             f"{n} {v:.2f}" for n, v in result.facts["search_point"].items()))
     for name, rep in result.facts["replicas"].items():
         spread = f" ± {rep['spread']:.2f} over {seeds} seeds" if seeds > 1 else " (one seed: no spread; --replicas)"
+        inside = result.facts["target_inside_final_interval"].get(name)
         typer.echo(f"  {name}: {rep['mean']:.2f}{spread}"
-                   + (f" (target {goal.values[name]:g})" if name in goal.values else ""))
+                   + (f" (target {goal.values[name]:g})" if name in goal.values else "")
+                   + ("" if inside is None else f"; 95 % of the mean [{rep['low_95']:.2f}, {rep['high_95']:.2f}], "
+                      f"the target {'inside' if inside else 'outside'}"))
     flagged = result.facts["final_point_flagged"]
     if flagged["shear_tau_above_preshear"]:
         clean = result.facts["replicas_without_flagged"]["phi_e_deg"]

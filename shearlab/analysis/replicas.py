@@ -115,6 +115,18 @@ def level_summary(replicas: pd.DataFrame, output: str) -> pd.DataFrame:
     return table
 
 
+def mean_interval(values, level: float = 0.95) -> tuple[float, float]:
+    """The two-sided ``level`` interval of the mean of ``values`` (Student's t with n − 1
+    degrees of freedom; the replicas independent, their scatter near normal). NaN for fewer
+    than two finite values."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if v.size < 2:
+        return math.nan, math.nan
+    half = float(stats.t.ppf(0.5 + level / 2.0, v.size - 1) * v.std(ddof=1) / math.sqrt(v.size))
+    return float(v.mean()) - half, float(v.mean()) + half
+
+
 @dataclass(frozen=True)
 class LackOfFit:
     """The lack-of-fit test of one output (see the module docstring)."""

@@ -2,13 +2,14 @@
 (shearlab.analysis.replicas) against independent computations and known error rates."""
 
 import json
+import math
 
 import numpy as np
 import pandas as pd
 import pytest
 from scipy import stats
 
-from shearlab.analysis.replicas import collect_replicas, compare_levels, lack_of_fit, level_summary
+from shearlab.analysis.replicas import collect_replicas, compare_levels, lack_of_fit, level_summary, mean_interval
 from shearlab.errors import InputError
 
 LEVELS = (10.0, 20.0, 38.7, 54.8)
@@ -144,3 +145,17 @@ def test_blocks_absorb_a_common_offset_per_seed():
     table = data.pivot(index="sigma_pre_nominal_kpa", columns="seed", values="tau_c_kpa").to_numpy()
     interaction = table - table.mean(1, keepdims=True) - table.mean(0, keepdims=True) + table.mean()
     assert plain.ss_pure_error == pytest.approx(np.sum(interaction**2), rel=1e-10)
+
+
+def test_mean_interval_is_students_t_and_covers_the_mean_at_its_rate():
+
+    # 1, 2, 3: mean 2, sd 1, t(0.975, 2) = 4.30265: 2 ± 4.30265/√3
+    low, high = mean_interval([1.0, 2.0, 3.0])
+    assert (low, high) == pytest.approx((2.0 - 2.48414, 2.0 + 2.48414), abs=1e-5)
+    assert all(math.isnan(v) for v in mean_interval([5.0]))
+    # NaN dropped: 1, 3 have sd √2, and √2/√2 times t(0.975, 1) = 12.7062
+    assert mean_interval([1.0, np.nan, 3.0]) == pytest.approx((2.0 - 12.7062, 2.0 + 12.7062), abs=1e-3)
+    # coverage: 4000 samples of 6 from N(10, 2): 95 % hold 10 (binomial sd 0.34 %)
+    rng = np.random.default_rng(7)
+    hits = sum(lo <= 10.0 <= hi for lo, hi in (mean_interval(rng.normal(10.0, 2.0, 6)) for _ in range(4000)))
+    assert 0.94 <= hits / 4000 <= 0.96

@@ -358,6 +358,7 @@ def test_the_line_through_the_search_runs_decides_the_calibrated_value(monkeypat
     """Two seeds per point, one of them 2.4 kPa high: the search stops at the first point
     whose two-seed mean happens to meet the tolerance; the line through all its runs lands on
     the truth, and the final point runs the search's seeds again plus the replicas there."""
+    from shearlab.analysis.replicas import mean_interval
     from shearlab.calibrate import calibrate, line_inverse
 
     from .conftest import TEST_FIDELITY, small_test
@@ -386,6 +387,12 @@ def test_the_line_through_the_search_runs_decides_the_calibrated_value(monkeypat
     assert sorted(final.seed) == [1, 2, 3, 4]
     assert sorted(final.role) == ["final", "final", "replica", "replica"]
     assert lined.facts["replicas"]["tau_c_kpa"]["mean"] == pytest.approx(target.values["tau_c_kpa"], abs=1e-9)
+    # the final point's mean holds the target: the 95 % interval of its four seeds (t, 3 dof)
+    low, high = mean_interval(final.tau_c_kpa)
+    rep = lined.facts["replicas"]["tau_c_kpa"]
+    assert (rep["low_95"], rep["high_95"]) == pytest.approx((low, high), rel=1e-12)
+    assert low < target.values["tau_c_kpa"] < high and lined.facts["target_inside_final_interval"] == {"tau_c_kpa": True}
+    assert "lies inside the 95 % interval of the final point's mean over 4 seeds" in lined.message
     assert "from the line through the 4 runs at the search's points" in lined.message
     # the card and its provenance carry the line's value; a restart runs nothing again
     import yaml
@@ -453,6 +460,34 @@ def test_a_restart_with_final_line_draws_its_line_through_the_earlier_replicas(m
                       seed=1, search_replicas=2)
     assert calls == []
     assert again.parameters["k_adh"] == pytest.approx(lined.parameters["k_adh"], rel=1e-12)
+
+
+def test_a_final_point_whose_seeds_all_lie_high_misses_the_target_beyond_its_noise(monkeypatch, tmp_path,
+                                                                                    test_material):
+    """Four seeds 3 kPa high with a spread of 0.1 kPa: the search matched one of them inside a
+    loose tolerance, but the 95 % interval of the final point's mean leaves the target out,
+    and the note says so."""
+    from shearlab.calibrate import calibrate
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    _fake_runs(monkeypatch, {1: 3.0, 2: 3.1, 3: 2.9, 4: 3.05})
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(2e7 / 1e6)}, "synthetic")
+    start = test_material.with_(k_adh=3e6)
+    params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    cal = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path, relative=0.5, replicas=3,
+                    seed=1, slope_probe=False, final_from="search")
+    rep = cal.facts["replicas"]["tau_c_kpa"]
+    assert rep["high_95"] - rep["low_95"] < 0.5
+    assert not rep["low_95"] <= target.values["tau_c_kpa"] <= rep["high_95"]
+    assert cal.facts["target_inside_final_interval"] == {"tau_c_kpa": False}
+    assert "lies outside the 95 % interval of the final point's mean over 4 seeds" in cal.message
+    import yaml
+
+    card = yaml.safe_load((tmp_path / "calibrated.yaml").read_text())
+    assert card["calibration"]["target_inside_final_interval"] == {"tau_c_kpa": False}
+    assert card["calibration"]["final_point_mean_95"]["tau_c_kpa"] == pytest.approx(
+        [rep["low_95"], rep["high_95"]], rel=1e-3)
 
 
 def test_final_from_is_checked():

@@ -51,7 +51,10 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   Where the noise is as large as the tolerance, a one-seed search may stop at a run that met
   the target by chance (the replica mean shows it): average seeds with ``search_replicas``
   until the mean's spread is below the tolerance; the note says how many
-  (:func:`seeds_for_tolerance`, from the final point's spread).
+  (:func:`seeds_for_tolerance`, from the final point's spread). Whether the final point
+  holds the target is the 95 % interval of its mean (Student's t): the note says on which
+  side the target lies, and how many seeds would narrow the interval to the tolerance
+  (:func:`seeds_for_interval`).
 
 Outputs in ``out``: ``evaluations.csv`` (every run: parameters, outputs, residuals, wall
 time; a restarted calibration reuses finished runs and resumes an interrupted one from its
@@ -291,8 +294,8 @@ def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, 
         raise InputError(f"--final = {final_from!r}: allowed {' or '.join(FINAL_FROM)}")
     if not (1 <= max_evaluations <= 200):
         raise InputError(f"--max-evaluations = {max_evaluations}: allowed 1 … 200")
-    if not (0 <= replicas <= 20):
-        raise InputError(f"--replicas = {replicas}: allowed 0 … 20")
+    if not (0 <= replicas <= 200):  # ~85 seeds narrow a quick φe (sd 4.7°) to ± 1° at 95 %
+        raise InputError(f"--replicas = {replicas}: allowed 0 … 200")
     if not (1 <= search_replicas <= 10):
         raise InputError(f"--search-replicas = {search_replicas}: allowed 1 … 10")
     if not (0.0 < angle_deg <= 45.0):
@@ -471,6 +474,10 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
             low, high = interval[n]
             message += (f"; the target {n} {target.values[n]:g} lies {'inside' if inside else 'outside'} the 95 % "
                         f"interval of the final point's mean over {len(reps)} seeds, {low:.3g} … {high:.3g}")
+    for n, needed in seeds_for_interval(spread, target, angle_deg, relative).items():
+        if needed > len(reps):
+            message += (f"; for that interval to be within ± the tolerance in {n} the final point needs {needed} "
+                        f"seeds (--replicas {needed - len(reps) + replicas})")
     seeds_needed = seeds_for_tolerance(spread, target, angle_deg, relative)
     if seeds_needed and max(seeds_needed.values()) > search_replicas:
         name, n = max(seeds_needed.items(), key=lambda item: item[1])
@@ -526,6 +533,27 @@ def seeds_for_tolerance(spread: dict, target: CalibrationTarget, angle_deg: floa
         sd = spread.get(name)
         if sd is not None and math.isfinite(sd) and sd > 0.0:
             out[name] = max(1, math.ceil((sd / target.tolerance(name, angle_deg, relative)) ** 2 - 1e-9))
+    return out
+
+
+def seeds_for_interval(spread: dict, target: CalibrationTarget, angle_deg: float, relative: float,
+                       level: float = 0.95) -> dict:
+    """Per matched output, the fewest seeds n whose ``level`` interval of the mean, t(n − 1) ×
+    spread / √n, is at most the tolerance on either side: the final point that can show the
+    target met to within the tolerance (not just not missed). Empty where the spread is
+    unknown; capped at 10 000."""
+    from scipy import stats
+
+    out = {}
+    for name in target.values:
+        sd = spread.get(name)
+        if sd is None or not math.isfinite(sd) or sd <= 0.0:
+            continue
+        tol = target.tolerance(name, angle_deg, relative)
+        n = 2
+        while n < 10_000 and stats.t.ppf(0.5 + level / 2.0, n - 1) * sd / math.sqrt(n) > tol:
+            n += 1
+        out[name] = n
     return out
 
 

@@ -272,6 +272,10 @@ def test_search_replicas_out_of_range_is_refused():
 
     with pytest.raises(InputError, match="--search-replicas = 0: allowed 1 … 10"):
         check_search_options(10, 2, 1.0, 0.1, search_replicas=0)
+    # the ~85 seeds a quick φe needs for ± 1° at 95 % are allowed; more than 200 are not
+    check_search_options(10, 85, 1.0, 0.1)
+    with pytest.raises(InputError, match="--replicas = 201: allowed 0 … 200"):
+        check_search_options(10, 201, 1.0, 0.1)
 
 
 def test_a_card_value_that_meets_the_target_gets_its_uncertainty_from_a_slope_probe(monkeypatch, tmp_path,
@@ -352,6 +356,22 @@ def test_seeds_for_tolerance_is_the_square_of_spread_over_tolerance():
     assert seeds_for_tolerance({"phi_e_deg": 2.0, "tau_c_kpa": 2.4}, target, 1.0, 0.1) == {"phi_e_deg": 4,
                                                                                             "tau_c_kpa": 4}
     assert seeds_for_tolerance({"phi_e_deg": float("nan")}, target, 1.0, 0.1) == {}
+
+
+def test_seeds_for_interval_narrows_the_t_interval_to_the_tolerance():
+    from scipy import stats
+
+    from shearlab.calibrate import seeds_for_interval
+
+    target = CalibrationTarget(38.7, {"phi_e_deg": 46.7, "tau_c_kpa": 10.0}, "synthetic")
+    need = seeds_for_interval({"phi_e_deg": 4.7, "tau_c_kpa": 0.5}, target, 1.0, 0.1)
+    half = lambda n, sd: stats.t.ppf(0.975, n - 1) * sd / math.sqrt(n)
+    n = need["phi_e_deg"]
+    assert half(n, 4.7) <= 1.0 < half(n - 1, 4.7)  # the fewest seeds that do it
+    assert 85 <= n <= 90  # about (1.96 × 4.7)² = 85 at large n
+    assert need["tau_c_kpa"] == 2 or half(need["tau_c_kpa"] - 1, 0.5) > 1.0  # 10 % of 10 kPa: a few seeds
+    assert half(need["tau_c_kpa"], 0.5) <= 1.0
+    assert seeds_for_interval({"phi_e_deg": float("nan")}, target, 1.0, 0.1) == {}
 
 
 def test_the_line_through_the_search_runs_decides_the_calibrated_value(monkeypatch, tmp_path, test_material):
@@ -482,6 +502,7 @@ def test_a_final_point_whose_seeds_all_lie_high_misses_the_target_beyond_its_noi
     assert not rep["low_95"] <= target.values["tau_c_kpa"] <= rep["high_95"]
     assert cal.facts["target_inside_final_interval"] == {"tau_c_kpa": False}
     assert "lies outside the 95 % interval of the final point's mean over 4 seeds" in cal.message
+    assert "needs" not in cal.message  # sd 0.08 kPa: four seeds already narrow it inside ± 0.5·7.2 kPa
     import yaml
 
     card = yaml.safe_load((tmp_path / "calibrated.yaml").read_text())

@@ -1,0 +1,94 @@
+"""Does a longer average for the preshear point steady φe between fillings? Replayed on recorded runs.
+
+    .venv/bin/python bench/preshear_point.py FOLDER [FOLDER ...] [--windows 1,2,3,5] [--min-seeds 6]
+
+The preshear point P of a run is the mean (σ, τ) of its preshear's last window
+(``protocol.Preshear``). At quick fidelity φe scatters by 4–5° between seeds at one card,
+and φe moves by −1.4° per +1 kPa of τpre, so an estimate of the steady τ over more windows
+might steady φe. Here P is recomputed from each run's recorded preshear (``records.csv``,
+stage ``preshear-0``) as the mean over its last n windows, and the locus is evaluated again
+(``analysis.evaluate_locus``, the shear points as the run measured them); per group of
+replicas and per n: φe mean and sd, and how many loci have a shear point above their P.
+
+A FOLDER with an ``evaluations.csv`` (a ``shearlab calibrate`` output) gives one group per
+parameter value; any other FOLDER is one group of all the runs under it.
+Last line: φe's sd pooled over the groups, with the run's own point (n = 1) and each n.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from shearlab.analysis.data import LocusData  # noqa: E402
+from shearlab.analysis.locus import evaluate_locus  # noqa: E402
+
+
+def groups_of(folder: Path) -> dict[str, list[Path]]:
+    """Replica groups: run folders with the same parameters (a calibration) or all of them."""
+    log = folder / "evaluations.csv"
+    if log.exists():
+        out: dict[str, list[Path]] = {}
+        for row in pd.read_csv(log).to_dict("records"):
+            values = {k: v for k, v in json.loads(row["key"]).items() if k != "seed"}
+            out.setdefault(f"{folder.name} {values}", []).append(folder / row["folder"])
+        return out
+    return {folder.name: sorted(p.parent for p in folder.rglob("run.json"))}
+
+
+def phi_e_with_point_over(run: Path, windows: int) -> tuple[float, bool]:
+    """φe of the run's locus with P the mean over the last ``windows`` preshear windows, and
+    whether a shear point lies above that P."""
+    facts = json.loads((run / "run.json").read_text())
+    records = pd.read_csv(run / "records.csv")
+    pre = records[records.stage == "preshear-0"].reset_index(drop=True)
+    window_mm = facts["test"]["stage_options"].get("preshear", {}).get("window_mm", 2.0)
+    per_window = max(2, int(round(window_mm / facts["fidelity"]["sample_displacement_mm"])))
+    frames = [pre.iloc[i:i + per_window] for i in range(0, len(pre), per_window)]
+    last = pd.concat(frames[-windows:])
+    points = pd.read_csv(run / "points.csv")
+    shear = points[points.kind == "shear"]
+    tau_pre = float(last.tau_kpa.mean())
+    locus = evaluate_locus(LocusData(run.name, float(last.sigma_kpa.mean()), tau_pre,
+                                     tuple(shear.sigma_kpa), tuple(shear.tau_kpa)))
+    return float(locus.phi_e_deg), bool(shear.tau_kpa.max() > tau_pre)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folders", nargs="+", type=Path)
+    parser.add_argument("--windows", default="1,2,3,5", help="preshear windows averaged for P (comma separated)")
+    parser.add_argument("--min-seeds", type=int, default=6, help="smallest replica group shown")
+    args = parser.parse_args()
+    counts = [int(v) for v in args.windows.split(",")]
+    rows = []
+    for folder in args.folders:
+        for name, runs in groups_of(folder).items():
+            runs = [r for r in runs if (r / "records.csv").exists() and (r / "points.csv").exists()]
+            if len(runs) < args.min_seeds:
+                continue
+            for n in counts:
+                values = [phi_e_with_point_over(r, n) for r in runs]
+                phi = np.array([v[0] for v in values])
+                rows.append({"group": name, "seeds": len(runs), "windows": n, "phi_e_mean_deg": phi.mean(),
+                             "phi_e_sd_deg": phi.std(ddof=1), "flagged": sum(v[1] for v in values)})
+    table = pd.DataFrame(rows)
+    if table.empty:
+        sys.exit("no replica group with recorded runs (--min-seeds)")
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
+    pooled = {n: float(np.sqrt(np.average(t.phi_e_sd_deg ** 2, weights=t.seeds - 1)))
+              for n, t in table.groupby("windows")}
+    print("φe sd pooled over the groups, P over n windows: "
+          + ", ".join(f"n {n}: {sd:.2f}°" for n, sd in pooled.items()))
+
+
+if __name__ == "__main__":
+    main()

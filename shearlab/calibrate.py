@@ -37,6 +37,10 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   while the line said 6.66e8). The final point then runs the search's seeds again and
   ``replicas`` more. ``final_from='search'`` keeps the search's best point (its seeds count
   as the first replicas). One parameter and one output only; otherwise the search's point.
+* **Runs as tasks**: the seeds of one point and the final point's replicas are independent
+  runs (:mod:`shearlab.tasks`): ``parallel_runs`` local processes or a Dask ``scheduler``,
+  one engine thread each. Each run is logged as it finishes; a run's folder holds its key
+  (``KEY_FILE``), so a restart resumes a killed or failed run from its own checkpoint.
 * **Noise, honestly**: each evaluation of the search is the mean over ``search_replicas``
   seeds (default 1: one replica; the same seeds at every point, so the common-random-number
   pairing holds seed by seed). At the final point ``replicas`` more seeds are run; the
@@ -81,6 +85,7 @@ from shearlab.errors import InputError
 from shearlab.fidelity import Fidelity
 from shearlab.material import Material
 from shearlab.protocol import YieldLocusTest
+from shearlab.tasks import check_scheduler, run_tasks
 
 # name: (Material attribute, card key, coordinate, default bounds in card units or None to
 # derive them from the card's value)
@@ -288,6 +293,26 @@ def _run_flags(folder: Path) -> str:
     return ";".join(f["code"] for locus in loci for f in locus.get("flags", []))
 
 
+KEY_FILE = "calibration_key.txt"  # in a run's folder: which run it is, for a restart
+
+
+def _calibration_run(payload) -> dict:
+    """One run of the calibration (a task: in this process, a spawned one or a Dask worker):
+    its outputs, locus flags and times. Resumes the folder's checkpoint where one exists."""
+    from shearlab.run import CHECKPOINT, run_test
+
+    test, material, fidelity, folder, seed, jobs, threads = payload
+    folder = Path(folder)
+    t0 = time.perf_counter()
+    result = run_test(test, material, fidelity=fidelity, out=folder, seed=seed, jobs=jobs,
+                      resume=(folder / CHECKPOINT).exists(), threads=threads)
+    locus = result.locus
+    return {"outputs": None if locus is None else {n: float(getattr(locus, n)) for n in OUTPUTS},
+            "flags": "" if locus is None else ";".join(f.code for f in getattr(locus, "flags", ())),
+            "wall_time_s": result.facts["wall_time_s"], "task_time_s": time.perf_counter() - t0,
+            "note": result.facts.get("note")}
+
+
 def check_search_options(max_evaluations: int, replicas: int, angle_deg: float, relative: float,
                          search_replicas: int = 1, final_from: str = "line") -> None:
     if final_from not in FINAL_FROM:
@@ -308,14 +333,19 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
               fidelity: Fidelity, *, out: str | Path, angle_deg: float = 1.0, relative: float = 0.10,
               max_evaluations: int = 10, replicas: int = 2, seed: int = 1, jobs: int = 1,
               search_replicas: int = 1, slope_probe: bool = True, final_from: str = "line",
-              progress=None) -> CalibrationResult:
-    """Search ``parameters`` until the test's locus reproduces ``target`` (module docstring)."""
-    from shearlab.run import run_test
+              parallel_runs: int = 1, scheduler=None, progress=None) -> CalibrationResult:
+    """Search ``parameters`` until the test's locus reproduces ``target`` (module docstring).
+    ``jobs``: processes for the shear points of each run; ``parallel_runs``: runs of one
+    point (its seeds, the final point's replicas) at once, each on its own process with one
+    engine thread; ``scheduler``: those runs go to a Dask cluster instead."""
 
     if not isinstance(test, YieldLocusTest):
         raise InputError(f"{getattr(test, 'source', 'protocol')}: a flow-function protocol: allowed a yield-locus "
                          f"protocol (one consolidation stress) for calibration")
     check_search_options(max_evaluations, replicas, angle_deg, relative, search_replicas, final_from)
+    if not (1 <= parallel_runs <= 64):
+        raise InputError(f"--parallel-runs = {parallel_runs}: allowed 1 … 64")
+    check_scheduler(scheduler)
     if abs(test.sigma_pre_kpa - target.sigma_pre_kpa) > 1e-6 * target.sigma_pre_kpa:
         test = _with_sigma_pre(test, target.sigma_pre_kpa)
     out = Path(out)
@@ -323,43 +353,88 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     log_path = out / "evaluations.csv"
     done = pd.read_csv(log_path) if log_path.exists() else pd.DataFrame()
     cache = {row["key"]: row for row in done.to_dict("records")} if len(done) else {}
+    cache_meta: dict[str, tuple] = {}  # key -> (index, seed, role, folder) of a run set going
     rows: list[dict] = []
     t_start = time.perf_counter()
 
-    def evaluate(values: dict, run_seed: int, role: str) -> dict:
-        key = _key({**values, "seed": run_seed})
-        if key in cache:
+    from shearlab.run import CHECKPOINT
+
+    # runs beside each other get one engine thread each (OpenMP threads spin on busy cores)
+    threads = 1 if parallel_runs > 1 or scheduler is not None else None
+
+    def run_folder(key: str, run_seed: int) -> tuple[Path, int]:
+        """The folder of the run ``key``: the one a killed invocation left for it (its
+        ``KEY_FILE``; or, from a version without key files, the folder the sequential order
+        gave it), else a new one numbered after every run logged or begun."""
+        runs_dir = out / "runs"
+        begun = [f for f in runs_dir.glob("*-seed*") if f.is_dir() and f.name.split("-")[0].isdigit()]
+        for f in begun:
+            if (f / KEY_FILE).exists() and (f / KEY_FILE).read_text().strip() == key:
+                return f, int(f.name.split("-")[0])
+        legacy = runs_dir / f"{len(cache):02d}-seed{run_seed}"
+        logged = {str(r["folder"]) for r in cache.values()}
+        if (legacy / CHECKPOINT).exists() and not (legacy / KEY_FILE).exists() \
+                and str(legacy.relative_to(out)) not in logged:
+            (legacy / KEY_FILE).write_text(key)
+            return legacy, len(cache)
+        index = 1 + max([int(r["index"]) for r in cache.values()] + [int(f.name.split("-")[0]) for f in begun],
+                        default=-1)
+        folder = runs_dir / f"{index:02d}-seed{run_seed}"
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / KEY_FILE).write_text(key)
+        return folder, index
+
+    def evaluate_runs(values: dict, seeds_roles: list[tuple[int, str]]) -> list[dict]:
+        """The runs at ``values`` for each (seed, role): logged ones from the log, the others
+        as independent tasks (``parallel_runs`` processes, or the Dask ``scheduler``), each
+        logged as it finishes so a kill or a failed task costs no finished run."""
+        trial = material.with_(**{PARAMETERS[n][0]: v for n, v in values.items()})
+        payloads, pending = {}, {}
+        for run_seed, role in seeds_roles:
+            key = _key({**values, "seed": run_seed})
+            if key in cache or key in pending.values():
+                continue
+            folder, index = run_folder(key, run_seed)
+            name = str(folder.relative_to(out))
+            payloads[name] = (test, trial, fidelity, str(folder), run_seed, jobs, threads)
+            pending[name] = key
+            cache_meta[key] = (index, run_seed, role, name)
+        announced = set()
+        for name, done in run_tasks(_calibration_run, payloads, jobs=parallel_runs, scheduler=scheduler):
+            key = pending[name]
+            index, run_seed, role, _ = cache_meta[key]
+            if done["outputs"] is None:
+                raise InputError(f"run {out / name}: no yield locus could be evaluated ({done['note']}); "
+                                 f"allowed: a protocol with at least 3 shear points")
+            row = {"key": key, "index": index, "role": role, "seed": run_seed, "folder": name,
+                   **values, **done["outputs"], "wall_time_s": done["wall_time_s"],
+                   "task_time_s": done["task_time_s"], "flags": done["flags"]}
+            row.update({f"r_{n}": r for n, r in _residuals(row, target, angle_deg, relative).items()})
+            cache[key] = row
+            pd.DataFrame(sorted(cache.values(), key=lambda r: int(r["index"]))).to_csv(log_path, index=False)
+            if progress is not None:
+                progress(row)
+            announced.add(key)
+        found = []
+        for run_seed, role in seeds_roles:
+            key = _key({**values, "seed": run_seed})
             row = dict(cache[key], role=role)
             if not isinstance(row.get("flags"), str):  # a log written before the flags column
                 row["flags"] = _run_flags(out / str(row["folder"]))
-        else:
-            index = len(cache)
-            folder = out / "runs" / f"{index:02d}-seed{run_seed}"
-            trial = material.with_(**{PARAMETERS[n][0]: v for n, v in values.items()})
-            resume = (folder / "checkpoint.pkl").exists()
-            t0 = time.perf_counter()
-            result = run_test(test, trial, fidelity=fidelity, out=folder, seed=run_seed, jobs=jobs, resume=resume)
-            locus = result.locus
-            if locus is None:
-                raise InputError(f"run {folder}: no yield locus could be evaluated ({result.facts.get('note')}); "
-                                 f"allowed: a protocol with at least 3 shear points")
-            row = {"key": key, "index": index, "role": role, "seed": run_seed, "folder": str(folder.relative_to(out)),
-                   **values, **{n: float(getattr(locus, n)) for n in OUTPUTS},
-                   "wall_time_s": result.facts["wall_time_s"], "task_time_s": time.perf_counter() - t0,
-                   "flags": ";".join(f.code for f in getattr(locus, "flags", ()))}
-            row.update({f"r_{n}": r for n, r in _residuals(row, target, angle_deg, relative).items()})
-            cache[key] = row
-            pd.DataFrame(list(cache.values())).to_csv(log_path, index=False)
-        rows.append(row)
-        if progress is not None:
-            progress(row)
-        return row
+            rows.append(row)
+            if progress is not None and key not in announced:
+                progress(row)
+            found.append(row)
+        return found
+
+    def evaluate(values: dict, run_seed: int, role: str) -> dict:
+        return evaluate_runs(values, [(run_seed, role)])[0]
 
     search_seeds = [seed + k for k in range(search_replicas)]
     points: list[dict] = []  # the search's evaluations, each the mean over its seeds
 
     def evaluate_point(values: dict, _seed: int, role: str) -> dict:
-        runs = [evaluate(values, s, role) for s in search_seeds]
+        runs = evaluate_runs(values, [(s, role) for s in search_seeds])
         if len(runs) == 1:
             point = runs[0]
         else:
@@ -439,8 +514,11 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     if final_source == "search":
         replica_rows = list(best.get("runs", [best]))
     else:  # the search's seeds again at the new value (paired as at every point), then the replicas
-        replica_rows = [evaluate(final, s, "final") for s in search_seeds]
-    replica_rows += [evaluate(final, seed + search_replicas - 1 + k, "replica") for k in range(1, replicas + 1)]
+        replica_rows = []
+    # one set of independent runs: in parallel where parallel_runs or a scheduler allow
+    seeds_roles = ([] if final_source == "search" else [(s, "final") for s in search_seeds]) + [
+        (seed + search_replicas - 1 + k, "replica") for k in range(1, replicas + 1)]
+    replica_rows += evaluate_runs(final, seeds_roles)
     reps = pd.DataFrame(replica_rows)
     spread = {n: float(reps[n].std(ddof=1)) if len(reps) > 1 else float("nan") for n in OUTPUTS}
     # the search matched a mean over search_replicas seeds: its spread is the runs' / √n

@@ -37,6 +37,9 @@ def calibrate_command(
                                            "the runs) or 'search' (the search's best point)"),
     seed: int = typer.Option(1, help="first seed of the search's runs"),
     jobs: int = typer.Option(1, help="parallel processes for the shear points of each run"),
+    parallel_runs: int = typer.Option(1, help="runs of one point (its seeds, the final point's replicas) at "
+                                              "once, each a process with one engine thread"),
+    scheduler: str = typer.Option(None, help="Dask scheduler address (tcp://host:8786) for those runs"),
     out: Path = typer.Option(None, help="output folder (default runs/calibrate-<card>)"),
 ) -> None:
     """Search card parameters until the simulated yield locus matches a target; write the
@@ -77,7 +80,8 @@ def calibrate_command(
         result = calibrate(material, test, goal, searched, level, out=out, angle_deg=tolerance_deg,
                            relative=tolerance_rel, max_evaluations=max_evaluations, replicas=replicas,
                            seed=seed, jobs=jobs, search_replicas=search_replicas, slope_probe=slope_probe,
-                           final_from=final, progress=progress)
+                           final_from=final, parallel_runs=parallel_runs, scheduler=scheduler,
+                           progress=progress)
     except InputError as error:
         _fail(str(error))
     except SimulationError as error:

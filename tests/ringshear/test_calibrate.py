@@ -114,6 +114,8 @@ def test_a_restarted_calibration_reuses_its_runs(recovered, test_material):
     (["--target", "nowhere.csv"], "file not found"),
     (["--target", "phi_lin_deg=40", "--max-evaluations", "0"], "--max-evaluations = 0"),
     (["--target", "phi_lin_deg=40", "--final", "middle"], "--final = 'middle': allowed line or search"),
+    (["--target", "phi_lin_deg=40", "--parallel-runs", "0"], "--parallel-runs = 0: allowed 1 … 64"),
+    (["--target", "phi_lin_deg=40", "--scheduler", "localhost:8786"], "allowed a Dask scheduler address"),
 ])
 def test_bad_calibration_input_gets_one_line_and_exit_2(test_material, tmp_path, args, message):
     card = tmp_path / "card.yaml"

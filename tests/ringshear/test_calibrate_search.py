@@ -193,14 +193,26 @@ class _FakeLocus:
         self.flags = flags
 
 
-def _fake_runs(monkeypatch, offsets, flagged_seeds=()):
+def _fake_runs(monkeypatch, offsets, flagged_seeds=(), fail=None):
     """``run_test`` replaced by a known response: τc = 2 + 4 log10(k_adh / 1e6) kPa plus a
-    fixed offset per seed (the replica noise, known exactly); writes the points a report reads."""
+    fixed offset per seed (the replica noise, known exactly); writes the points a report reads.
+    ``calls`` gets (k_adh, seed) per run, ``calls.threads`` the engine threads it was given;
+    ``fail(k_adh, seed)`` true makes that run stop with a SimulationError."""
     import shearlab.run
+    from shearlab.errors import SimulationError
 
-    calls = []
+    class Calls(list):
+        threads: list = []
 
-    def run_test(test, material, *, fidelity, out, seed, jobs, resume):
+    calls = Calls()
+    calls.threads = []
+
+    def run_test(test, material, *, fidelity, out, seed, jobs, resume, threads=None):
+        if fail is not None and fail(material.k_adh, seed):
+            out.mkdir(parents=True, exist_ok=True)
+            (out / "checkpoint.pkl").write_bytes(b"half done")  # a killed run leaves its checkpoint
+            raise SimulationError(f"blow-up in the fake run at seed {seed}")
+        calls.threads.append(threads)
         tau_c = 2.0 + 4.0 * math.log10(material.k_adh / 1e6) + offsets[seed]
         slope = math.tan(math.radians(40.0))
         out.mkdir(parents=True, exist_ok=True)
@@ -509,6 +521,115 @@ def test_a_final_point_whose_seeds_all_lie_high_misses_the_target_beyond_its_noi
     assert card["calibration"]["target_inside_final_interval"] == {"tau_c_kpa": False}
     assert card["calibration"]["final_point_mean_95"]["tau_c_kpa"] == pytest.approx(
         [rep["low_95"], rep["high_95"]], rel=1e-3)
+
+
+def test_runs_on_a_dask_cluster_equal_the_serial_ones_with_one_engine_thread_each(monkeypatch, tmp_path,
+                                                                                   test_material):
+    """--scheduler: the seeds of each point and the final point's replicas go to a Dask
+    cluster (a LocalCluster of threads here, so the fake run is seen) and the calibration
+    comes out as the serial one, each run told to use one engine thread."""
+    distributed = pytest.importorskip("distributed")
+    from shearlab.calibrate import calibrate
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    offsets = {1: 1.2, 2: -1.2, 3: 0.9, 4: -0.9, 5: 0.3}
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(2e7 / 1e6)}, "synthetic")
+    start = test_material.with_(k_adh=3e6)
+    params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    kwargs = dict(relative=0.10, replicas=3, seed=1, search_replicas=2)
+    calls = _fake_runs(monkeypatch, offsets)
+    serial = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "serial", **kwargs)
+    assert set(calls.threads) == {None}  # alone: the fidelity's threads
+    calls = _fake_runs(monkeypatch, offsets)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        spread = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "dask",
+                           scheduler=cluster.scheduler_address, **kwargs)
+    assert set(calls.threads) == {1}
+    assert spread.parameters == serial.parameters
+    assert spread.facts["replicas"] == serial.facts["replicas"]
+    columns = ["key", "index", "role", "seed", "folder", "k_adh", "tau_c_kpa"]
+    log = {name: pd.read_csv(tmp_path / name / "evaluations.csv")[columns] for name in ("serial", "dask")}
+    pd.testing.assert_frame_equal(log["serial"], log["dask"])
+
+
+def test_a_failed_run_costs_no_finished_run_and_the_restart_resumes_it_in_its_folder(monkeypatch, tmp_path,
+                                                                                    test_material):
+    """One replica of the final point fails: the others are logged, the calibration stops
+    naming the failed run's folder; the restart runs only that one, in the same folder (from
+    its checkpoint), and ends as an uninterrupted calibration."""
+    from shearlab.calibrate import KEY_FILE, calibrate
+    from shearlab.errors import SimulationError
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    offsets = {1: 1.2, 2: -1.2, 3: 0.9, 4: -0.9, 5: 0.3}
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(2e7 / 1e6)}, "synthetic")
+    start = test_material.with_(k_adh=3e6)
+    params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    kwargs = dict(relative=0.10, replicas=3, seed=1, search_replicas=2)
+    _fake_runs(monkeypatch, offsets)
+    whole = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "whole", **kwargs)
+    final_k = whole.parameters["k_adh"]
+    _fake_runs(monkeypatch, offsets, fail=lambda k, s: s == 4 and abs(k / final_k - 1) < 1e-9)
+    with pytest.raises(SimulationError, match=r"runs/\d+-seed4"):
+        calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "cut", **kwargs)
+    log = pd.read_csv(tmp_path / "cut" / "evaluations.csv")
+    at_final = log[(log.k_adh - final_k).abs() < 1e-6 * final_k]
+    assert sorted(at_final.seed) == [1, 2, 3, 5]  # seed 5 ran after seed 4 failed
+    failed = [f for f in (tmp_path / "cut" / "runs").glob("*-seed4") if str(f.relative_to(tmp_path / "cut"))
+              not in set(log.folder)]
+    assert len(failed) == 1 and (failed[0] / "checkpoint.pkl").exists() and (failed[0] / KEY_FILE).exists()
+    calls = _fake_runs(monkeypatch, offsets)
+    again = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "cut", **kwargs)
+    assert calls == [(pytest.approx(final_k), 4)]
+    log = pd.read_csv(tmp_path / "cut" / "evaluations.csv")
+    assert str(failed[0].relative_to(tmp_path / "cut")) in set(log.folder)
+    assert log["index"].is_unique and len(log) == len(pd.read_csv(tmp_path / "whole" / "evaluations.csv"))
+    assert again.parameters == whole.parameters and again.facts["replicas"] == whole.facts["replicas"]
+
+
+def test_a_run_killed_under_a_version_without_key_files_is_resumed_in_its_folder(monkeypatch, tmp_path,
+                                                                                test_material):
+    """Before key files, a run's folder was numbered by the runs logged so far: a folder of
+    that number with a checkpoint and no key file is the killed run, resumed there."""
+    from shearlab.calibrate import KEY_FILE, calibrate
+    from shearlab.errors import SimulationError
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    offsets = {1: 1.2, 2: -1.2, 3: 0.9, 4: -0.9}
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 2.0 + 4.0 * math.log10(2e7 / 1e6)}, "synthetic")
+    start = test_material.with_(k_adh=3e6)
+    params = parameters_for(start, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    kwargs = dict(relative=0.10, replicas=2, seed=1, search_replicas=2)
+    _fake_runs(monkeypatch, offsets, fail=lambda k, s: s == 4)  # the last run of all
+    with pytest.raises(SimulationError):
+        calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path, **kwargs)
+    logged = len(pd.read_csv(tmp_path / "evaluations.csv"))
+    killed = tmp_path / "runs" / f"{logged:02d}-seed4"
+    assert (killed / "checkpoint.pkl").exists()
+    (killed / KEY_FILE).unlink()  # as the version before key files left it
+    calls = _fake_runs(monkeypatch, offsets)
+    calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path, **kwargs)
+    assert [seed for _, seed in calls] == [4]
+    log = pd.read_csv(tmp_path / "evaluations.csv")
+    assert f"runs/{logged:02d}-seed4" in set(log.folder) and len(list((tmp_path / "runs").iterdir())) == len(log)
+
+
+def test_parallel_runs_out_of_range_and_a_bad_scheduler_are_refused(tmp_path, test_material):
+    from shearlab.calibrate import calibrate
+
+    from .conftest import TEST_FIDELITY, small_test
+
+    target = CalibrationTarget(10.0, {"tau_c_kpa": 5.0}, "synthetic")
+    params = parameters_for(test_material, ["k_adh"], {"k_adh": (1e6, 1e9)})
+    with pytest.raises(InputError, match="--parallel-runs = 0: allowed 1 … 64"):
+        calibrate(test_material, small_test(), target, params, TEST_FIDELITY, out=tmp_path, parallel_runs=0)
+    with pytest.raises(InputError, match="--scheduler = 'localhost:8786'"):
+        calibrate(test_material, small_test(), target, params, TEST_FIDELITY, out=tmp_path,
+                  scheduler="localhost:8786")
 
 
 def test_final_from_is_checked():

@@ -28,10 +28,10 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
 * **The calibrated value** (``final_from``, CLI ``--final``): by default where the
   least-squares line through every run of the search (:func:`line_inverse`; log10 k_adh),
   and every other seed the out folder's log holds at the search's points (a restart with
-  more seeds there, or after a ``final_from='search'`` calibration's replicas), meets the target, when it does so inside the bounds and between the runs or at most half
-  their span beyond them (``LINE_REACH``; a search that stops on one side leaves the
-  crossing a little past its last point): every seed of
-  every point counts, so a point whose mean met the target by chance does not decide it (at
+  more seeds there, or after a ``final_from='search'`` calibration's replicas), meets the
+  target, when it does so inside the bounds and between the runs or at most half their
+  span beyond them (``LINE_REACH``; a search that stops on one side leaves the crossing a
+  little past its last point): every seed of every point counts, so a point whose mean met the target by chance does not decide it (at
   quick fidelity φe scatters by 3–5° between fillings, as much as the tolerance; the 8 % mc
   search's best point, 7.30e8, had a two-seed mean of 47.1° and four seeds 49.0 ± 3.2°,
   while the line said 6.66e8). The final point then runs the search's seeds again and
@@ -540,8 +540,7 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     if final_source == "line":
         (name_p, value), p = next(iter(final.items())), parameters[0]
         message += (f"; calibrated {name_p} from the line through the {line_search['runs']} runs at the search's "
-                    f"points: "
-                    f"{value:.4g} (95 % {line_search['low']:.4g} … {line_search['high']:.4g}), the search's "
+                    f"points: {value:.4g} (95 % {line_search['low']:.4g} … {line_search['high']:.4g}), the search's "
                     f"best point {best[name_p]:.4g}")
     if any(abs(r) > 1.0 for r in replica_residuals.values()) and (converged or final_source == "line"):
         message += ("; the final point's replica mean is outside the tolerance" +

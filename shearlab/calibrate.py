@@ -31,8 +31,8 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   more seeds there, or after a ``final_from='search'`` calibration's replicas), meets the
   target, when it does so inside the bounds and between the runs or at most half their
   span beyond them (``LINE_REACH``; a search that stops on one side leaves the crossing a
-  little past its last point): every seed of every point counts, so a point whose mean met the target by chance does not decide it (at
-  quick fidelity φe scatters by 3–5° between fillings, as much as the tolerance; the 8 % mc
+  little past its last point): every seed of every point counts, so a point whose mean met
+  the target by chance does not decide it (at quick fidelity φe scatters by 3–5° between fillings, as much as the tolerance; the 8 % mc
   search's best point, 7.30e8, had a two-seed mean of 47.1° and four seeds 49.0 ± 3.2°,
   while the line said 6.66e8). The final point then runs the search's seeds again and
   ``replicas`` more. ``final_from='search'`` keeps the search's best point (its seeds count

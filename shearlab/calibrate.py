@@ -32,9 +32,9 @@ Jenike test. ``calibrate(material, test, target, parameters, fidelity)`` does th
   target, when it does so inside the bounds and between the runs or at most half their
   span beyond them (``LINE_REACH``; a search that stops on one side leaves the crossing a
   little past its last point): every seed of every point counts, so a point whose mean met
-  the target by chance does not decide it (at quick fidelity φe scatters by 3–5° between fillings, as much as the tolerance; the 8 % mc
-  search's best point, 7.30e8, had a two-seed mean of 47.1° and four seeds 49.0 ± 3.2°,
-  while the line said 6.66e8). The final point then runs the search's seeds again and
+  the target by chance does not decide it (at quick fidelity φe scatters by 3–5° between
+  fillings, as much as the tolerance; the 8 % mc search's best point, 7.30e8, had a
+  two-seed mean of 47.1° and twelve seeds 53.3 ± 4.7°). The final point then runs the search's seeds again and
   ``replicas`` more. ``final_from='search'`` keeps the search's best point (its seeds count
   as the first replicas). One parameter and one output only; otherwise the search's point.
 * **Runs as tasks**: the seeds of one point and the final point's replicas are independent

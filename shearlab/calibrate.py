@@ -519,6 +519,8 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     seeds_roles = ([] if final_source == "search" else [(s, "final") for s in search_seeds]) + [
         (seed + search_replicas - 1 + k, "replica") for k in range(1, replicas + 1)]
     replica_rows += evaluate_runs(final, seeds_roles)
+    ran = {r["key"] for r in rows}
+    earlier = [r for r in earlier if r["key"] not in ran]  # the final point's own runs count as such
     reps = pd.DataFrame(replica_rows)
     spread = {n: float(reps[n].std(ddof=1)) if len(reps) > 1 else float("nan") for n in OUTPUTS}
     # the search matched a mean over search_replicas seeds: its spread is the runs' / √n
@@ -885,11 +887,11 @@ def _plot(result: CalibrationResult, out: Path) -> None:
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)  # below: off the data
     ax.set_title(f"{result.material.name} at σpre {t.sigma_pre_kpa:g} kPa")
     n_search = len(result.facts["search_seeds"])
-    rows = [["output", "target", "search seed" if n_search == 1 else f"search ({n_search} seeds)",
-             "final point: mean ± sd [95 % of the mean]"]]
+    rows = [["output", "target", "search seed" if n_search == 1 else f"search\n({n_search} seeds)",
+             "final point: mean ± sd\n[95 % of the mean]"]]
     for n, label in OUTPUTS.items():
         rep = result.facts["replicas"][n]
-        rows.append([label, f"{t.values[n]:.2f}" if n in t.values else "–", f"{result.facts['search_point'][n]:.2f}",
+        rows.append([label, f"{t.values[n]:.4g}" if n in t.values else "–", f"{result.facts['search_point'][n]:.2f}",
                      (f"{rep['mean']:.2f} ± {rep['spread']:.2f}" if np.isfinite(rep["spread"]) else f"{rep['mean']:.2f}")
                      + (f" [{rep['low_95']:.3g}, {rep['high_95']:.3g}]"
                         if n in t.values and np.isfinite(rep.get("low_95", np.nan)) else "")])
@@ -906,15 +908,19 @@ def _plot(result: CalibrationResult, out: Path) -> None:
     at_final = (f"{len(result.replicas)} at the line" if from_line
                 else f"{len(result.replicas) - n_search} replicas")
     more = result.facts.get("more_seeds_at_search_points", 0)
-    rows.append(["runs / wall time", "", f"{result.facts['evaluations']} × {n_search}"
-                 + (f" + {more} more there" if more else "") + f" + {at_final}",
-                 f"{result.facts['wall_time_s']:.0f} s"])
+    probes = result.facts.get("slope_probes", 0)
+    rows.append(["runs / wall time", "", f"{result.facts['wall_time_s']:.0f} s",
+                 f"{result.facts['evaluations']} × {n_search}" + (f" + {probes} × {n_search} probe" if probes else "")
+                 + (f" + {more} more there" if more else "") + f" + {at_final}"])
     tab.axis("off")
     table = tab.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="left",
-                      colWidths=[0.29, 0.1, 0.25, 0.36])
+                      colWidths=[0.27, 0.09, 0.19, 0.45])
     table.auto_set_font_size(False)
     table.set_fontsize(8)
     table.scale(1, 1.4)
+    for column in range(len(rows[0])):  # two-line headers
+        header = table[0, column]
+        header.set_height(1.8 * header.get_height())
     status = "converged" if result.converged else "NOT converged"
     note = textwrap.fill(result.message, 70) if result.message else ""
     tab.set_title(f"{status}, fidelity {result.facts['fidelity']}" + (f"\n{note}" if note else ""), fontsize=8)

@@ -22,7 +22,7 @@ contact:
   n: 1.5
   k1_n_per_m_pow_n: 475000000.0
   k2_n_per_m_pow_n: 2370000000.0
-  k_adh_n_per_m_pow_n: 712000000.0
+  k_adh_n_per_m_pow_n: 800889126.323408
   kappa_t: 1.0
   restitution: 0.5
   static_friction: 0.35
@@ -59,35 +59,45 @@ calibration:
   residuals_search:
     phi_e_deg: -0.7361
   residuals_replica_mean:
-    phi_e_deg: -1.5767
+    phi_e_deg: 2.1894
+  final_point_mean_95:
+    phi_e_deg:
+    - 46.07
+    - 52.91
+  target_inside_final_interval:
+    phi_e_deg: true
   parameters:
     k_adh:
-      value: 712000000.0
-      uncertainty: 142000000.0
+      value: 800889000.0
+      uncertainty: 208000000.0
       card_key: contact.k_adh_n_per_m_pow_n
   evaluations: 2
-  final_from: search
+  final_from: line
   line_through_search_runs:
-    value: 748800000.0
-    low: 353100000.0
-    high: 1588000000.0
-    slope: 33.65
-    inside_runs: false
-    runs: 4
-  line_through_all_runs:
     value: 800900000.0
     low: 628200000.0
     high: 1021000000.0
     slope: 30.86
     inside_runs: false
     runs: 14
+  line_through_all_runs:
+    value: 737600000.0
+    low: 653000000.0
+    high: 833100000.0
+    slope: 37.12
+    inside_runs: true
+    runs: 26
   search_seeds:
   - 1
   - 2
-  wall_time_s: 5221.5
-  note: 'the final point''s replica mean is outside the tolerance (the search''s seeds
-    met it): the tolerance is below the replica noise at this fidelity; the final
-    point''s 12 seeds scatter by sd 4.12 in phi_e_deg: a search point''s mean is within
-    the tolerance of its noise with 17 seeds (--search-replicas 17); 6 of the final
-    point''s 12 loci have a shear point above their preshear τ (shear_tau_above_preshear),
-    which puts φe high; without them φe 43.2'
+  wall_time_s: 9276.4
+  note: 'calibrated k_adh from the line through the 14 runs at the search''s points:
+    8.009e+08 (95 % 6.282e+08 … 1.021e+09), the search''s best point 7.12e+08; the
+    final point''s replica mean is outside the tolerance: the tolerance is below the
+    replica noise at this fidelity; the target phi_e_deg 47.3 lies inside the 95 %
+    interval of the final point''s mean over 12 seeds, 46.1 … 52.9; for that interval
+    to be within ± the tolerance in phi_e_deg the final point needs 114 seeds (--replicas
+    112); the final point''s 12 seeds scatter by sd 5.38 in phi_e_deg: a search point''s
+    mean is within the tolerance of its noise with 29 seeds (--search-replicas 29);
+    7 of the final point''s 12 loci have a shear point above their preshear τ (shear_tau_above_preshear),
+    which puts φe high; without them φe 45.1'

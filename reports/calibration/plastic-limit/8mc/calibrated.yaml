@@ -22,7 +22,7 @@ contact:
   n: 1.5
   k1_n_per_m_pow_n: 475000000.0
   k2_n_per_m_pow_n: 2370000000.0
-  k_adh_n_per_m_pow_n: 729906675.916603
+  k_adh_n_per_m_pow_n: 513888959.856945
   kappa_t: 1.0
   restitution: 0.5
   static_friction: 0.35
@@ -59,35 +59,44 @@ calibration:
   residuals_search:
     phi_e_deg: 0.4042
   residuals_replica_mean:
-    phi_e_deg: 6.5453
+    phi_e_deg: 0.2709
+  final_point_mean_95:
+    phi_e_deg:
+    - 43.78
+    - 50.16
+  target_inside_final_interval:
+    phi_e_deg: true
   parameters:
     k_adh:
-      value: 729907000.0
-      uncertainty: 240000000.0
+      value: 513889000.0
+      uncertainty: 181000000.0
       card_key: contact.k_adh_n_per_m_pow_n
   evaluations: 4
-  final_from: search
+  final_from: line
   line_through_search_runs:
-    value: 698700000.0
-    low: 488100000.0
-    high: 1000000000.0
-    slope: 38.13
-    inside_runs: true
-    runs: 8
-  line_through_all_runs:
     value: 513900000.0
     low: 357400000.0
     high: 738800000.0
     slope: 31.74
     inside_runs: false
     runs: 18
+  line_through_all_runs:
+    value: 507200000.0
+    low: 415800000.0
+    high: 618800000.0
+    slope: 31.12
+    inside_runs: false
+    runs: 30
   search_seeds:
   - 1
   - 2
-  wall_time_s: 8118.8
-  note: 'the final point''s replica mean is outside the tolerance (the search''s seeds
-    met it): the tolerance is below the replica noise at this fidelity; the final
-    point''s 12 seeds scatter by sd 4.68 in phi_e_deg: a search point''s mean is within
-    the tolerance of its noise with 22 seeds (--search-replicas 22); 7 of the final
-    point''s 12 loci have a shear point above their preshear τ (shear_tau_above_preshear),
-    which puts φe high; without them φe 49.8'
+  wall_time_s: 12236.6
+  note: 'calibrated k_adh from the line through the 18 runs at the search''s points:
+    5.139e+08 (95 % 3.574e+08 … 7.388e+08), the search''s best point 7.299e+08; the
+    target phi_e_deg 46.7 lies inside the 95 % interval of the final point''s mean
+    over 12 seeds, 43.8 … 50.2; for that interval to be within ± the tolerance in
+    phi_e_deg the final point needs 100 seeds (--replicas 98); the final point''s
+    12 seeds scatter by sd 5.02 in phi_e_deg: a search point''s mean is within the
+    tolerance of its noise with 26 seeds (--search-replicas 26); 5 of the final point''s
+    12 loci have a shear point above their preshear τ (shear_tau_above_preshear),
+    which puts φe high; without them φe 44.5'

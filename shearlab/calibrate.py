@@ -903,15 +903,16 @@ def _plot(result: CalibrationResult, out: Path) -> None:
                      + ("" if u is None else f" ± {u:.2g}")])
     line = result.facts.get("line_through_all_runs")
     if line is not None:
-        rows.append([f"{n}: line ({line['runs']} runs)", "–", f"{line['value']:.3g}",
+        rows.append([f"line, {line['runs']} runs", "–", f"{line['value']:.3g}",
                      f"95 %: {line['low']:.2g} … {line['high']:.2g}"])
-    at_final = (f"{len(result.replicas)} at the line" if from_line
+    at_final = (f"{len(result.replicas)} final" if from_line
                 else f"{len(result.replicas) - n_search} replicas")
     more = result.facts.get("more_seeds_at_search_points", 0)
     probes = result.facts.get("slope_probes", 0)
+    # search points × seeds, probes, seeds logged earlier at the search's points, the final point
     rows.append(["runs / wall time", "", f"{result.facts['wall_time_s']:.0f} s",
-                 f"{result.facts['evaluations']} × {n_search}" + (f" + {probes} × {n_search} probe" if probes else "")
-                 + (f" + {more} more there" if more else "") + f" + {at_final}"])
+                 f"{result.facts['evaluations']}×{n_search}" + (f" + {probes}×{n_search} probe" if probes else "")
+                 + (f" + {more} earlier" if more else "") + f" + {at_final}"])
     tab.axis("off")
     table = tab.table(cellText=rows[1:], colLabels=rows[0], loc="center", cellLoc="left",
                       colWidths=[0.27, 0.09, 0.19, 0.45])

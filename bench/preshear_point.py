@@ -31,6 +31,9 @@ sys.path.insert(0, str(ROOT))
 from shearlab.analysis.data import LocusData  # noqa: E402
 from shearlab.analysis.locus import evaluate_locus  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from preshear_criterion import recorded_runs  # noqa: E402  (the preshear windows as the run took them)
+
 
 def groups_of(folder: Path) -> dict[str, list[Path]]:
     """Replica groups: run folders with the same parameters (a calibration) or all of them."""
@@ -44,20 +47,15 @@ def groups_of(folder: Path) -> dict[str, list[Path]]:
     return {folder.name: sorted(p.parent for p in folder.rglob("run.json"))}
 
 
-def phi_e_with_point_over(run: Path, windows: int) -> tuple[float, bool]:
-    """φe of the run's locus with P the mean over the last ``windows`` preshear windows, and
-    whether a shear point lies above that P."""
-    facts = json.loads((run / "run.json").read_text())
-    records = pd.read_csv(run / "records.csv")
-    pre = records[records.stage == "preshear-0"].reset_index(drop=True)
-    window_mm = facts["test"]["stage_options"].get("preshear", {}).get("window_mm", 2.0)
-    per_window = max(2, int(round(window_mm / facts["fidelity"]["sample_displacement_mm"])))
-    frames = [pre.iloc[i:i + per_window] for i in range(0, len(pre), per_window)]
-    last = pd.concat(frames[-windows:])
-    points = pd.read_csv(run / "points.csv")
+def phi_e_with_point_over(run: dict, windows: int) -> tuple[float, bool]:
+    """φe of a recorded run's locus (``preshear_criterion.recorded_runs``: its preshear
+    windows) with P the mean over the last ``windows`` of them, and whether a shear point
+    lies above that P."""
+    last = pd.concat(run["frames"][-windows:])
+    points = pd.read_csv(run["folder"] / "points.csv")
     shear = points[points.kind == "shear"]
     tau_pre = float(last.tau_kpa.mean())
-    locus = evaluate_locus(LocusData(run.name, float(last.sigma_kpa.mean()), tau_pre,
+    locus = evaluate_locus(LocusData(run["folder"].name, float(last.sigma_kpa.mean()), tau_pre,
                                      tuple(shear.sigma_kpa), tuple(shear.tau_kpa)))
     return float(locus.phi_e_deg), bool(shear.tau_kpa.max() > tau_pre)
 
@@ -72,7 +70,7 @@ def main() -> None:
     rows = []
     for folder in args.folders:
         for name, runs in groups_of(folder).items():
-            runs = [r for r in runs if (r / "records.csv").exists() and (r / "points.csv").exists()]
+            runs = [r for folder_ in runs for r in recorded_runs([folder_])]
             if len(runs) < args.min_seeds:
                 continue
             for n in counts:

@@ -148,7 +148,6 @@ def test_blocks_absorb_a_common_offset_per_seed():
 
 
 def test_mean_interval_is_students_t_and_covers_the_mean_at_its_rate():
-
     # 1, 2, 3: mean 2, sd 1, t(0.975, 2) = 4.30265: 2 ± 4.30265/√3
     low, high = mean_interval([1.0, 2.0, 3.0])
     assert (low, high) == pytest.approx((2.0 - 2.48414, 2.0 + 2.48414), abs=1e-5)

@@ -202,7 +202,7 @@ def _fake_runs(monkeypatch, offsets, flagged_seeds=(), fail=None):
     from shearlab.errors import SimulationError
 
     class Calls(list):
-        threads: list = []
+        """(k_adh, seed) per run; ``threads``: the engine threads each run was given."""
 
     calls = Calls()
     calls.threads = []

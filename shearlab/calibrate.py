@@ -293,6 +293,14 @@ def _run_flags(folder: Path) -> str:
     return ";".join(f["code"] for locus in loci for f in locus.get("flags", []))
 
 
+def _with_flags(row: dict, out: Path) -> dict:
+    """A logged run with its locus flags; a log written before the flags column has none, so
+    they are read from the run's folder."""
+    if not isinstance(row.get("flags"), str):
+        row["flags"] = _run_flags(out / str(row["folder"]))
+    return row
+
+
 KEY_FILE = "calibration_key.txt"  # in a run's folder: which run it is, for a restart
 
 
@@ -353,7 +361,6 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     log_path = out / "evaluations.csv"
     done = pd.read_csv(log_path) if log_path.exists() else pd.DataFrame()
     cache = {row["key"]: row for row in done.to_dict("records")} if len(done) else {}
-    cache_meta: dict[str, tuple] = {}  # key -> (index, seed, role, folder) of a run set going
     rows: list[dict] = []
     t_start = time.perf_counter()
 
@@ -389,20 +396,18 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
         as independent tasks (``parallel_runs`` processes, or the Dask ``scheduler``), each
         logged as it finishes so a kill or a failed task costs no finished run."""
         trial = material.with_(**{PARAMETERS[n][0]: v for n, v in values.items()})
-        payloads, pending = {}, {}
-        for run_seed, role in seeds_roles:
-            key = _key({**values, "seed": run_seed})
-            if key in cache or key in pending.values():
+        keyed = [(_key({**values, "seed": run_seed}), run_seed, role) for run_seed, role in seeds_roles]
+        payloads, pending = {}, {}  # pending: folder name -> (key, index, seed, role) of a run to make
+        for key, run_seed, role in keyed:
+            if key in cache or any(key == k for k, *_ in pending.values()):
                 continue
             folder, index = run_folder(key, run_seed)
             name = str(folder.relative_to(out))
             payloads[name] = (test, trial, fidelity, str(folder), run_seed, jobs, threads)
-            pending[name] = key
-            cache_meta[key] = (index, run_seed, role, name)
+            pending[name] = (key, index, run_seed, role)
         announced = set()
         for name, done in run_tasks(_calibration_run, payloads, jobs=parallel_runs, scheduler=scheduler):
-            key = pending[name]
-            index, run_seed, role, _ = cache_meta[key]
+            key, index, run_seed, role = pending[name]
             if done["outputs"] is None:
                 raise InputError(f"run {out / name}: no yield locus could be evaluated ({done['note']}); "
                                  f"allowed: a protocol with at least 3 shear points")
@@ -416,11 +421,8 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
                 progress(row)
             announced.add(key)
         found = []
-        for run_seed, role in seeds_roles:
-            key = _key({**values, "seed": run_seed})
-            row = dict(cache[key], role=role)
-            if not isinstance(row.get("flags"), str):  # a log written before the flags column
-                row["flags"] = _run_flags(out / str(row["folder"]))
+        for key, _seed, role in keyed:
+            row = _with_flags(dict(cache[key], role=role), out)
             rows.append(row)
             if progress is not None and key not in announced:
                 progress(row)
@@ -493,11 +495,8 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     # the runs at the line's own value are not, so a restart finds the same line
     searched = {point_key(r) for r in rows}
     seen = {r["key"] for r in rows}
-    earlier = sorted((dict(r) for r in cache.values() if r["key"] not in seen and point_key(r) in searched),
-                     key=lambda r: r["index"])
-    for r in earlier:
-        if not isinstance(r.get("flags"), str):  # a log written before the flags column
-            r["flags"] = _run_flags(out / str(r["folder"]))
+    earlier = sorted((_with_flags(dict(r), out) for r in cache.values()
+                      if r["key"] not in seen and point_key(r) in searched), key=lambda r: r["index"])
     # the calibrated value: where the line through every run at the search's points meets the
     # target (all their seeds count, so one lucky mean does not decide), or the search's best point
     line_search = line_through(rows + earlier)

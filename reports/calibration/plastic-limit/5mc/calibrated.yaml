@@ -59,17 +59,17 @@ calibration:
   residuals_search:
     phi_e_deg: -0.7361
   residuals_replica_mean:
-    phi_e_deg: 2.1894
+    phi_e_deg: 0.199
   final_point_mean_95:
     phi_e_deg:
-    - 46.07
-    - 52.91
+    - 44.88
+    - 50.12
   target_inside_final_interval:
     phi_e_deg: true
   parameters:
     k_adh:
       value: 800889000.0
-      uncertainty: 208000000.0
+      uncertainty: 229000000.0
       card_key: contact.k_adh_n_per_m_pow_n
   evaluations: 2
   final_from: line
@@ -81,23 +81,22 @@ calibration:
     inside_runs: false
     runs: 14
   line_through_all_runs:
-    value: 737600000.0
-    low: 653000000.0
-    high: 833100000.0
-    slope: 37.12
+    value: 792300000.0
+    low: 688800000.0
+    high: 911500000.0
+    slope: 31.55
     inside_runs: true
-    runs: 26
+    runs: 36
   search_seeds:
   - 1
   - 2
-  wall_time_s: 9276.4
+  wall_time_s: 12519.1
   note: 'calibrated k_adh from the line through the 14 runs at the search''s points:
     8.009e+08 (95 % 6.282e+08 … 1.021e+09), the search''s best point 7.12e+08; the
-    final point''s replica mean is outside the tolerance: the tolerance is below the
-    replica noise at this fidelity; the target phi_e_deg 47.3 lies inside the 95 %
-    interval of the final point''s mean over 12 seeds, 46.1 … 52.9; for that interval
-    to be within ± the tolerance in phi_e_deg the final point needs 114 seeds (--replicas
-    112); the final point''s 12 seeds scatter by sd 5.38 in phi_e_deg: a search point''s
-    mean is within the tolerance of its noise with 29 seeds (--search-replicas 29);
-    7 of the final point''s 12 loci have a shear point above their preshear τ (shear_tau_above_preshear),
-    which puts φe high; without them φe 45.1'
+    target phi_e_deg 47.3 lies inside the 95 % interval of the final point''s mean
+    over 22 seeds, 44.9 … 50.1; for that interval to be within ± the tolerance in
+    phi_e_deg the final point needs 137 seeds (--replicas 135); the final point''s
+    22 seeds scatter by sd 5.91 in phi_e_deg: a search point''s mean is within the
+    tolerance of its noise with 35 seeds (--search-replicas 35); 11 of the final point''s
+    22 loci have a shear point above their preshear τ (shear_tau_above_preshear),
+    which puts φe high; without them φe 43.0'

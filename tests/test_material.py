@@ -70,6 +70,19 @@ def test_shipped_card_loads_and_matches_table_1(cards, name):
 
 
 @pytest.mark.parametrize("name", ["copper-ore-5mc", "copper-ore-8mc"])
+def test_plastic_limit_card_is_the_table_1_card_with_only_the_cap_added(cards, name):
+    # the shipped capped card must not drift from Table 1 in anything but Luding's cap
+    capped_dict, plain_dict = card_dict(f"{name}-plastic-limit"), card_dict(name)
+    assert capped_dict["contact"].pop("plastic_limit_fraction") == 0.001
+    assert capped_dict.pop("name") == f"{name}-plastic-limit"
+    plain_dict.pop("name")
+    assert capped_dict == plain_dict
+    capped = Material.from_yaml(MATERIALS / f"{name}-plastic-limit.yaml")
+    assert capped.plastic_limit == 0.001 and cards[name].plastic_limit == 0.0
+    assert capped.k_adh == cards[name].k_adh
+
+
+@pytest.mark.parametrize("name", ["copper-ore-5mc", "copper-ore-8mc"])
 def test_cohesive_cards_carry_table_2(cards, name):
     reference = cards[name].reference
     jenike, dem, stress = TABLE2[name]

@@ -128,7 +128,10 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
     for name in ("fast", "slow"):
         mine, theirs = adopted[adopted.fidelity == name].iloc[0], runs[(runs.fidelity == name) & (runs.seed == 1)].iloc[0]
         assert mine.phi_e_deg == theirs.phi_e_deg and mine.particle_steps == theirs.particle_steps  # not rerun
-        assert mine.wall_time_s == pytest.approx(theirs.wall_time_s, abs=30.0) and mine.task_time_s < 0.3 * theirs.task_time_s
+        # a rerun's task holds its whole simulation (task time >= wall time); an adopted one only
+        # loads the finished checkpoint. Against its own wall time, not another task's: a loaded host
+        # slows a task's imports as much as a run, and a 0.3 ratio to the first task failed once
+        assert mine.wall_time_s == pytest.approx(theirs.wall_time_s, abs=30.0) and mine.task_time_s < mine.wall_time_s
         assert mine.adopted_from == str(out / name / "seed-1") and mine.threads == 1
     assert "adopted from" in (out2 / "study.md").read_text()
     assert CliRunner().invoke(app, args2 + adopt).exit_code == 0   # adopting again: the same study

@@ -162,6 +162,25 @@ def _elapsed(state: dict) -> float:
     return before + time.perf_counter() - started
 
 
+def identity_of_finished_run(facts: dict) -> str | None:
+    """A finished run's identity from its ``run.json`` (what ``_identity`` gave its
+    checkpoint): a run folder shipped without its checkpoint is still known by it. ``None``
+    for a ``run.json`` written before it held the card's values (``card_values``)."""
+    if "card_values" not in facts:
+        return None
+    return json.dumps([facts["test"], facts["card_values"], facts["cell"], _run_knobs(facts["fidelity"]),
+                       facts["seed"]], sort_keys=True, default=str)
+
+
+def evaluate_points(points: pd.DataFrame):
+    """The evaluation of a run's measured points (``points.csv``) and why there is none."""
+    from shearlab.analysis import evaluate_test
+
+    if (points.kind == "shear").sum() >= 2 and (points.kind == "preshear").any():
+        return evaluate_test(points[["locus", "kind", "sigma_kpa", "tau_kpa", "rho_b_kg_m3"]]), ""
+    return None, "too few shear points to evaluate"
+
+
 def _same_identity(stored: str | None, current: str) -> bool:
     """Checkpoints written before the fidelity's file path and replica count left the
     identity still match."""
@@ -379,18 +398,12 @@ def _run_point_here(state, key, group, fidelity, out, progress, save_partial) ->
 
 
 def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wall, out) -> Result:
-    from shearlab.analysis import evaluate_test
     from shearlab.study import error_estimate_for
 
     order = {label: i for i, label in enumerate(state["plan"])}
     stages = sorted(state["results"], key=lambda r: order[r.label])
     points = shear_points_frame(stages, test.name)
-    evaluation = None
-    note = ""
-    if (points.kind == "shear").sum() >= 2 and (points.kind == "preshear").any():
-        evaluation = evaluate_test(points[["locus", "kind", "sigma_kpa", "tau_kpa", "rho_b_kg_m3"]])
-    else:
-        note = "too few shear points to evaluate"
+    evaluation, note = evaluate_points(points)
     model: CellModel = state["model"]
     scene = model.scene
     d_mean = 2 * material.size_distribution.mean_radius()

@@ -27,7 +27,10 @@ a fine rung costs hours a run, so it may get fewer seeds, and its spread then sh
 tasks instead of running them again: a run is adopted only when its checkpoint's identity
 (card, protocol, cell, fidelity, seed; what ``--resume`` checks) is that of one of the
 study's tasks. It is copied into that task's folder, so the study's own files stay in
-``out``; an interrupted run is continued there. Its wall time is the one it was run with,
+``out``; an interrupted run is continued there. A finished run shipped without its
+checkpoint (``reports/`` keeps none) is known by its ``run.json`` instead (the same
+identity, from the card values, test, cell and fidelity it records) and its outputs are
+re-evaluated from its ``points.csv``; its task time is 0 (nothing ran). Its wall time is the one it was run with,
 possibly on other threads and beside other jobs: ``study_runs.csv`` records where each
 adopted run came from and on how many threads it ran.
 """
@@ -111,22 +114,28 @@ def _task(payload) -> dict:
     t0 = time.perf_counter()
     # single-threaded engines: wall times compare across rungs whatever runs beside
     result = _locus_task((test, material, None, fidelity, seed, str(out), 1))
+    row = _task_row(fidelity.name, seed, result.facts, result.locus, time.perf_counter() - t0, out)
+    (out / "task.json").write_text(json.dumps(row, indent=1))
+    return row
+
+
+def _task_row(rung: str, seed: int, facts: dict, locus, task_time_s: float, out: Path) -> dict:
+    """A task's row of ``study_runs.csv``: its run facts (``run.json``), times and outputs."""
     adopted = json.loads((out / ADOPTED).read_text()) if (out / ADOPTED).exists() else {}
-    row = {"fidelity": fidelity.name, "seed": seed, "wall_time_s": result.facts["wall_time_s"],
-           "task_time_s": time.perf_counter() - t0, "particles": result.facts["particles"],
-           "particle_steps": result.facts["particle_steps"], "steps": result.facts["steps"],
-           "inertial_number": result.facts["inertial_number"], "evaluated": result.locus is not None,
-           "threads": adopted.get("threads") or result.facts["threads"],
+    row = {"fidelity": rung, "seed": seed, "wall_time_s": facts["wall_time_s"],
+           "task_time_s": task_time_s, "particles": facts["particles"],
+           "particle_steps": facts["particle_steps"], "steps": facts["steps"],
+           "inertial_number": facts["inertial_number"], "evaluated": locus is not None,
+           "threads": adopted.get("threads") or facts["threads"],
            "adopted_from": adopted.get("from", "")}
     times = dict.fromkeys(STAGE_GROUPS, 0.0)
-    for stage in result.facts["stages"]:
+    for stage in facts["stages"]:
         kind = stage["kind"] if stage["kind"] in ("fill", "consolidate", "preshear") else "points"
         times[kind] += stage["wall_time_s"] or 0.0
     row.update({f"time_{k}_s": v for k, v in times.items()})
     for name in OUTPUTS:
-        value = getattr(result.locus, name, None) if result.locus is not None else None
+        value = getattr(locus, name, None) if locus is not None else None
         row[name] = float("nan") if value is None else float(value)
-    (out / "task.json").write_text(json.dumps(row, indent=1))
     return row
 
 
@@ -173,23 +182,38 @@ def adopt_runs(folders, material: Material, test: YieldLocusTest, fidelities: li
     """Copy runs made outside the study into the task folders they are (see the module
     docstring); returns the (rung, seed) of each. Everything is checked before anything is
     copied, so a refused adoption leaves ``out`` as it was."""
-    from shearlab.run import CHECKPOINT, _identity, _same_identity
+    from shearlab.run import CHECKPOINT, _identity, _same_identity, identity_of_finished_run
 
     plan = []
     for folder in map(Path, folders):
-        checkpoint = folder / CHECKPOINT
-        if not checkpoint.is_file():
-            raise InputError(f"{folder}: --adopt: no {CHECKPOINT} there: allowed the folder of a "
-                             f"shearlab run (its checkpoint stays beside the report)")
-        try:
-            with open(checkpoint, "rb") as handle:
-                state = pickle.load(handle)
-            seed = int(state["seed"])
-        except Exception as error:  # noqa: BLE001 - any unreadable checkpoint is one message
-            raise InputError(f"{checkpoint}: --adopt: not a readable shearlab checkpoint "
-                             f"({type(error).__name__}): allowed the checkpoint a run wrote") from None
+        checkpoint, facts_path = folder / CHECKPOINT, folder / "run.json"
+        if checkpoint.is_file():
+            try:
+                with open(checkpoint, "rb") as handle:
+                    state = pickle.load(handle)
+                seed, identity = int(state["seed"]), state.get("identity")
+            except Exception as error:  # noqa: BLE001 - any unreadable checkpoint is one message
+                raise InputError(f"{checkpoint}: --adopt: not a readable shearlab checkpoint "
+                                 f"({type(error).__name__}): allowed the checkpoint a run wrote") from None
+            from_files = False
+        elif facts_path.is_file() and (folder / "points.csv").is_file():
+            # a finished run shipped without its checkpoint: known by its run.json
+            try:
+                facts = json.loads(facts_path.read_text())
+                seed, identity = int(facts["seed"]), identity_of_finished_run(facts)
+            except (ValueError, KeyError, TypeError) as error:
+                raise InputError(f"{facts_path}: --adopt: not a shearlab run.json ({type(error).__name__}): "
+                                 f"allowed the run.json a finished run wrote") from None
+            if identity is None:
+                raise InputError(f"{facts_path}: --adopt: written before run.json held the card's values "
+                                 f"(card_values), so what was run cannot be checked: allowed a run with its "
+                                 f"{CHECKPOINT}, or a run.json with card_values")
+            from_files = True
+        else:
+            raise InputError(f"{folder}: --adopt: no {CHECKPOINT} there, nor a finished run's run.json and "
+                             f"points.csv: allowed the folder of a shearlab run")
         match = [f for f in fidelities
-                 if _same_identity(state.get("identity"), _identity(test, material, f.cell, f, seed))]
+                 if _same_identity(identity, _identity(test, material, f.cell, f, seed))]
         if not match:
             raise InputError(f"{folder}: --adopt: a run of another card, protocol, σpre, cell or "
                              f"fidelity than this study's ({material.name}, {test.name} at "
@@ -207,9 +231,9 @@ def adopt_runs(folders, material: Material, test: YieldLocusTest, fidelities: li
         if not again and slot.exists() and any(slot.iterdir()):
             raise InputError(f"{slot}: --adopt {folder}: the study already has a run there: allowed "
                              f"an empty task folder (remove it, or study into another --out)")
-        plan.append((name, seed, folder, slot, again))
+        plan.append((name, seed, folder, slot, again, from_files))
     adopted = []
-    for name, seed, folder, slot, again in plan:
+    for name, seed, folder, slot, again, from_files in plan:
         adopted.append((name, seed))
         if again:  # adopted by an earlier invocation of the same study
             continue
@@ -220,6 +244,12 @@ def adopt_runs(folders, material: Material, test: YieldLocusTest, fidelities: li
             facts = json.loads((folder / "run.json").read_text())
         (slot / ADOPTED).write_text(json.dumps({"from": str(folder), "resolved": str(folder.resolve()),
                                                  "threads": facts.get("threads")}))
+        if from_files:  # nothing to resume: the task's row is the run's files, re-evaluated
+            from shearlab.run import evaluate_points
+
+            evaluation, _ = evaluate_points(pd.read_csv(slot / "points.csv"))
+            row = _task_row(name, seed, facts, None if evaluation is None else evaluation.loci[0], 0.0, slot)
+            (slot / "task.json").write_text(json.dumps(row, indent=1))
     return adopted
 
 

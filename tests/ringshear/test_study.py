@@ -135,6 +135,32 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
         assert mine.adopted_from == str(out / name / "seed-1") and mine.threads == 1
     assert "adopted from" in (out2 / "study.md").read_text()
     assert CliRunner().invoke(app, args2 + adopt).exit_code == 0   # adopting again: the same study
+    # a finished run shipped without its checkpoint (as in reports/) is known by its run.json
+    import shutil
+    shipped = tmp_path / "shipped"
+    shutil.copytree(out / "slow" / "seed-1", shipped)
+    (shipped / "checkpoint.pkl").unlink()
+    (shipped / "task.json").unlink()
+    out3 = tmp_path / "from-files"
+    args3 = ["study", str(card), "--fidelities", ",".join(rungs), "--protocol", str(protocol), "--out", str(out3),
+             "--replicas", "fast=1,slow=1", "--adopt", str(out / "fast" / "seed-1"), "--adopt", str(shipped)]
+    result = CliRunner().invoke(app, args3)
+    assert result.exit_code == 0, result.output
+    from_files = pd.read_csv(out3 / "study_runs.csv").set_index("fidelity").loc["slow"]
+    theirs = runs[(runs.fidelity == "slow") & (runs.seed == 1)].iloc[0]
+    for column in ["wall_time_s", "particle_steps", "steps", *OUTPUTS, *(f"time_{k}_s" for k in
+                                                                          ("fill", "consolidate", "preshear", "points"))]:
+        assert from_files[column] == pytest.approx(theirs[column], rel=1e-12), column  # re-evaluated, not rerun
+    assert from_files.task_time_s == 0.0 and from_files.adopted_from == str(shipped)
+    assert not (out3 / "slow" / "seed-1" / "checkpoint.pkl").exists()
+    # a run.json of another seed's card, or one written before it held the card's values, is refused
+    facts = json.loads((shipped / "run.json").read_text())
+    (shipped / "run.json").write_text(json.dumps({**facts, "card_values": {**facts["card_values"], "contact": {**facts["card_values"]["contact"], "static_friction": 0.5}}}))
+    result = CliRunner().invoke(app, args3[:-7] + [str(tmp_path / "refused"), "--adopt", str(shipped)])
+    assert result.exit_code == 2 and "another card" in result.stderr, result.output
+    (shipped / "run.json").write_text(json.dumps({k: v for k, v in facts.items() if k != "card_values"}))
+    result = CliRunner().invoke(app, args3[:-7] + [str(tmp_path / "refused"), "--adopt", str(shipped)])
+    assert result.exit_code == 2 and "card_values" in result.stderr and not (tmp_path / "refused").exists()
     # refused in one line, before anything is copied
     refusals = [
         (["--replicas", "fast=1,slow=1", "--adopt", str(out / "fast" / "seed-2")], "seed 2 at fast"),

@@ -435,7 +435,7 @@ def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wal
         "physics": scene.physics,
         "versions": {"shearlab": shearlab.__version__, "numba": numba.__version__,
                      "numpy": np.__version__, "python": platform.python_version()},
-        "error_estimate": error_estimate_for(fidelity, material.name),
+        "error_estimate": error_estimate_for(fidelity, material),
         "note": note,
     }
     ref = material.reference
@@ -583,7 +583,7 @@ def run_flow_function(test, material: Material, *, cell: RingShearCell | None = 
                   "evaluated": results[k].locus is not None} for k in finished],
         "failed_loci": [{"sigma_pre_kpa": test.loci[k].sigma_pre_kpa, "error": f"{type(e).__name__}: {e}",
                          "folder": payloads[k][5] or ""} for k, e in sorted(failed.items())],
-        "error_estimate": error_estimate_for(fidelity, material.name),
+        "error_estimate": error_estimate_for(fidelity, material),
         "versions": loci[0].facts["versions"],
     }
     result = FlowFunctionResult(test, material, fidelity, loci, evaluation, facts, out)

@@ -290,7 +290,9 @@ def run_study(material: Material, test: YieldLocusTest, fidelities: list[Fidelit
     table = summarise(runs, names, tolerances)
     recommended = recommend(table, tolerances)
     result = StudyResult(runs, table, recommended, names[-1], tolerances, out,
-                         facts={"material": material.name, "card": material.card_path, "test": test.to_dict(),
+                         facts={"material": material.name, "card": material.card_path,
+                                "physics": json.loads(json.dumps(card_physics(material), default=str)),
+                                "test": test.to_dict(),
                                 "fidelities": {f.name: f.to_dict() for f in fidelities}})
     write_study(result)
     return result
@@ -312,7 +314,8 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
         for output, (_, kind, decides) in OUTPUTS.items():
             # ffc is infinite where σc <= 0: such replicas have no finite value to average
             values = group[output].replace([np.inf, -np.inf], np.nan).dropna()
-            reference = finest[output].replace([np.inf, -np.inf], np.nan).dropna().mean()
+            finest_values = finest[output].replace([np.inf, -np.inf], np.nan).dropna()
+            reference = finest_values.mean()
             mean = values.mean() if len(values) else float("nan")
             row[output] = mean
             row[f"{output}_spread"] = values.std(ddof=1) if len(values) >= 2 else float("nan")
@@ -320,6 +323,8 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
             if kind == "relative":
                 error = error / abs(reference) if reference not in (0.0,) and np.isfinite(reference) else float("nan")
             row[f"{output}_error"] = error
+            row[f"{output}_error_se"] = _error_se(values, finest_values, kind, reference) if name != names[-1] \
+                else float("nan")
             if decides:
                 ok = bool(np.isfinite(error) and abs(error) <= tolerances.of(output))
                 row[f"{output}_ok"] = ok
@@ -327,6 +332,19 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
         row["within_tolerance"] = inside
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _error_se(values: pd.Series, finest_values: pd.Series, kind: str, reference: float) -> float:
+    """Standard error of ``mean(rung) - mean(finest)`` from the replicas: sqrt(s²/n) summed
+    over both rungs (Welch's). A rung with one run has no spread and adds nothing, so with
+    one finest run this is the rung's own share only: a lower bound."""
+    variance = sum(v.var(ddof=1) / len(v) for v in (values, finest_values) if len(v) >= 2)
+    if not any(len(v) >= 2 for v in (values, finest_values)):
+        return float("nan")
+    se = math.sqrt(variance)
+    if kind == "relative":
+        return se / abs(reference) if reference != 0.0 and np.isfinite(reference) else float("nan")
+    return se
 
 
 def recommend(table: pd.DataFrame, tolerances: Tolerances) -> str:
@@ -346,9 +364,11 @@ def study_markdown(table: pd.DataFrame, recommended: str, finest: str, tolerance
     for _, r in table.iterrows():
         cells = []
         for o, (_, kind, _) in OUTPUTS.items():
-            error = r[f"{o}_error"]
+            error, se = r[f"{o}_error"], r.get(f"{o}_error_se", float("nan"))
             err = ("–" if not math.isfinite(error) else
                    (f"{error:+.1f}°" if kind == "absolute" else f"{100 * error:+.0f} %"))
+            if math.isfinite(error) and math.isfinite(se):
+                err += f" ± {se:.1f}°" if kind == "absolute" else f" ± {100 * se:.0f} %"
             cells.append(f"{_cell(r[o])} ± {_cell(r[f'{o}_spread'])} ({err})")
         share = " / ".join(f"{100 * r[f'share_{k}']:.0f} %" for k in STAGE_GROUPS)
         name = f"**{r.fidelity}**" if r.fidelity == recommended else r.fidelity
@@ -357,7 +377,9 @@ def study_markdown(table: pd.DataFrame, recommended: str, finest: str, tolerance
     lines.append("")
     lines.append(f"Errors against `{finest}` (the finest rung); tolerances {tolerances.angle_deg:g}° on φlin "
                  f"and φe, {100 * tolerances.relative:g} % on τc and σc. Recommended (cheapest inside them): "
-                 f"**{recommended}**. Spread = sample standard deviation over the replicas (seeds).")
+                 f"**{recommended}**. Spread = sample standard deviation over the replicas (seeds); "
+                 f"the error's ± is its standard error from the spreads (s²/n of both rungs; "
+                 f"a rung of one run adds nothing, so with one {finest} run it is a lower bound).")
     return "\n".join(lines)
 
 
@@ -366,7 +388,8 @@ def write_study(result: StudyResult) -> None:
     result.runs.to_csv(out / "study_runs.csv", index=False)
     result.table.to_csv(out / "study.csv", index=False)
     (out / "study.md").write_text(result.markdown() + "\n")
-    estimates = {"material": result.facts["material"], "test": result.facts["test"],
+    estimates = {"material": result.facts["material"], "physics": result.facts.get("physics"),
+                 "test": result.facts["test"],
                  "finest": result.finest, "recommended": result.recommended,
                  "tolerances": {"angle_deg": result.tolerances.angle_deg, "relative": result.tolerances.relative},
                  "rungs": {}}
@@ -374,6 +397,7 @@ def write_study(result: StudyResult) -> None:
         estimates["rungs"][r.fidelity] = {
             "replicas": int(r.replicas), "wall_time_s": float(r.wall_time_s),
             **{f"{o}_error": _finite(r[f"{o}_error"]) for o in OUTPUTS},
+            **{f"{o}_error_se": _finite(r[f"{o}_error_se"]) for o in OUTPUTS},
             **{f"{o}_spread": _finite(r[f"{o}_spread"]) for o in OUTPUTS}}
     (out / "error_estimates.json").write_text(json.dumps(estimates, indent=1))
     _plot(result, out / "study.png")
@@ -416,11 +440,22 @@ def _plot(result: StudyResult, path: Path) -> None:
     plt.close(fig)
 
 
-def error_estimate_for(fidelity: Fidelity, material_name: str | None = None,
+def card_physics(material: Material) -> dict:
+    """A card's values without its labels (name, description, source, laboratory
+    reference): two cards with the same physics are the same DEM material."""
+    return {k: v for k, v in material.to_dict().items() if k not in ("name", "description", "source", "reference")}
+
+
+def error_estimate_for(fidelity: Fidelity, material: Material | str | None = None,
                        search: Path | None = None) -> str:
     """What ``shearlab run`` states as its fidelity's error: the committed study that has
-    this rung (the same material's first), or that none exists."""
+    this rung, preferring one of a card with the same physics (``card_physics``: a card
+    shipped under another name is still that material), then one of the same name, then
+    the first by path; or that none exists."""
     search = search or STUDY_DIR
+    name = material if isinstance(material, str) or material is None else material.name
+    physics = None if isinstance(material, str) or material is None else \
+        json.loads(json.dumps(card_physics(material), default=str))
     found = []
     for path in sorted(Path(search).glob("*/error_estimates.json")):
         try:
@@ -428,10 +463,11 @@ def error_estimate_for(fidelity: Fidelity, material_name: str | None = None,
         except (OSError, ValueError):
             continue
         if fidelity.name in data.get("rungs", {}):
-            found.append((data.get("material") != material_name, str(path), data))
+            same_physics = physics is not None and data.get("physics") == physics
+            found.append((not same_physics, data.get("material") != name, str(path), data))
     if not found:
         return "none measured yet for this fidelity (shearlab study has not been run)"
-    _, path, data = min(found, key=lambda f: (f[0], f[1]))
+    *_, path, data = min(found, key=lambda f: f[:3])
     path = shown_path(path)
     rung = data["rungs"][fidelity.name]
     if fidelity.name == data["finest"]:
@@ -439,10 +475,13 @@ def error_estimate_for(fidelity: Fidelity, material_name: str | None = None,
                 f"{_fmt(rung.get('phi_e_deg_spread'), '°')}, τc {_fmt(rung.get('tau_c_kpa_spread'), ' kPa')}")
     parts = []
     for output, (label, kind, _) in OUTPUTS.items():
-        error = rung.get(f"{output}_error")
+        error, se = rung.get(f"{output}_error"), rung.get(f"{output}_error_se")
         if error is not None:
-            parts.append(f"{label.split(' ')[0]} {error:+.1f}°" if kind == "absolute" else
-                         f"{label.split(' ')[0]} {100 * error:+.0f} %")
+            text = f"{label.split(' ')[0]} {error:+.1f}°" if kind == "absolute" else \
+                f"{label.split(' ')[0]} {100 * error:+.0f} %"
+            if se is not None:  # error_estimates.json from before the standard error have none
+                text += f" ± {se:.1f}°" if kind == "absolute" else f" ± {100 * se:.0f} %"
+            parts.append(text)
     test = data.get("test") or {}
     of = f", {test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
     return (f"against {data['finest']} in {path} ({data['material']}{of}, {rung['replicas']} replicas): "

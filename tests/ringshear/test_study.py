@@ -51,6 +51,22 @@ def test_errors_spread_and_the_cheapest_rung_inside_the_tolerances():
     assert middle.share_points == pytest.approx(0.4)
     assert not coarse.within_tolerance and middle.within_tolerance and finest.within_tolerance
     assert recommend(table, Tolerances()) == "middle"
+    # the error's standard error, Welch's: sqrt(s_rung²/n + s_finest²/n); none for the finest
+    assert coarse.phi_e_deg_error_se == pytest.approx(np.sqrt(np.var([40, 42], ddof=1) / 2))
+    assert middle.phi_lin_deg_error_se == pytest.approx(np.sqrt(np.var([36.6, 36.4], ddof=1) / 2))
+    assert middle.tau_c_kpa_error_se == pytest.approx(0.0) and np.isnan(finest.phi_e_deg_error_se)
+    spread_finest = _runs({"coarse": [dict(t=1, phi_e_deg=40.0), dict(t=1, phi_e_deg=42.0)],
+                           "finest": [dict(t=9, phi_e_deg=44.0), dict(t=9, phi_e_deg=47.0), dict(t=9, phi_e_deg=45.0)]})
+    both = summarise(spread_finest, ["coarse", "finest"], Tolerances()).iloc[0]
+    assert both.phi_e_deg_error_se == pytest.approx(np.sqrt(np.var([40, 42], ddof=1) / 2
+                                                            + np.var([44, 47, 45], ddof=1) / 3))
+    one_finest = _runs({"coarse": [dict(t=1, phi_e_deg=40.0), dict(t=1, phi_e_deg=42.0)],
+                        "finest": [dict(t=9, phi_e_deg=44.0)]})
+    lower = summarise(one_finest, ["coarse", "finest"], Tolerances()).iloc[0]  # the coarse share only
+    assert lower.phi_e_deg_error_se == pytest.approx(np.sqrt(np.var([40, 42], ddof=1) / 2))
+    single = summarise(_runs({"coarse": [dict(t=1, phi_e_deg=40.0)], "finest": [dict(t=9, phi_e_deg=44.0)]}),
+                       ["coarse", "finest"], Tolerances()).iloc[0]
+    assert np.isnan(single.phi_e_deg_error_se)                          # no spread anywhere: unknown
     # a tighter tolerance on stresses rules the middle rung out
     strict = summarise(runs, ["coarse", "middle", "finest"], Tolerances(relative=0.05))
     assert recommend(strict, Tolerances(relative=0.05)) == "finest"
@@ -71,11 +87,28 @@ def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
     (tmp_path / "copper").mkdir()
     (tmp_path / "copper" / "error_estimates.json").write_text(json.dumps({
         "material": "copper-ore-8mc", "finest": "fine", "test": {"name": "a locus", "sigma_pre_kpa": 38.7}, "rungs": {
-            "quick": {"replicas": 3, "wall_time_s": 200, "phi_e_deg_error": -0.8, "tau_c_kpa_error": 0.12},
+            "quick": {"replicas": 3, "wall_time_s": 200, "phi_e_deg_error": -0.8, "tau_c_kpa_error": 0.12,
+                      "tau_c_kpa_error_se": 0.05},
             "fine": {"replicas": 3, "wall_time_s": 9000, "phi_e_deg_spread": 0.4, "tau_c_kpa_spread": 0.3}}}))
     text = error_estimate_for(quick, "copper-ore-8mc", search=tmp_path)
-    assert "against fine" in text and "φe -0.8°" in text and "τc +12 %" in text and "a locus at σpre 38.7 kPa" in text
+    assert "against fine" in text and text.endswith("φe -0.8°") and "τc +12 % ± 5 %" in text and "a locus at σpre 38.7 kPa" in text
     assert "finest rung" in error_estimate_for(Fidelity.load("fine"), "copper-ore-8mc", search=tmp_path)
+    # a card is known by its physics before its name: the same card shipped under another
+    # name quotes its own study, not that of the name it shares a prefix with
+    from shearlab.material import Material
+    from shearlab.study import card_physics
+
+    from .conftest import ROOT
+    card = Material.from_yaml(ROOT / "materials" / "copper-ore-8mc.yaml")
+    renamed = card.with_(name="copper-ore-8mc-renamed")
+    (tmp_path / "same-physics").mkdir()
+    (tmp_path / "same-physics" / "error_estimates.json").write_text(json.dumps({
+        "material": "another-name", "physics": json.loads(json.dumps(card_physics(card), default=str)),
+        "finest": "fine", "rungs": {"quick": {"replicas": 5, "wall_time_s": 200, "phi_e_deg_error": 2.5}}}))
+    assert "another-name" in error_estimate_for(quick, renamed, search=tmp_path)
+    assert "another-name" in error_estimate_for(quick, card, search=tmp_path)   # physics before the name
+    stiffer = card.with_(k_adh=2 * card.k_adh)
+    assert "(copper-ore-8mc," in error_estimate_for(quick, stiffer, search=tmp_path)  # then the name
 
 
 @pytest.mark.slow

@@ -21,6 +21,12 @@ per task), ``study.csv`` (one row per rung), ``study.md`` (the table), ``study.p
 (outputs against wall time) and ``error_estimates.json``, which ``shearlab run`` reads to
 state the error of its fidelity (:func:`error_estimate_for`).
 
+A run a numerical guard stops (:class:`shearlab.errors.SimulationError`: the fidelity is too
+soft or too fast for that filling) is a result of its rung, not a failure of the study: it is
+kept as a finished task with its cause (``stopped`` in ``study_runs.csv``, listed in
+``study.md``), the rung's statistics are those of its other runs, and a rung with a stopped
+run is not recommended (the finest rung excepted: it is the reference).
+
 ``replicas`` is one count for every rung or a count per rung (``{"quick": 5, "standard": 1}``):
 a fine rung costs hours a run, so it may get fewer seeds, and its spread then shows "–".
 ``adopt`` takes finished (or interrupted) ``shearlab run`` folders into the study as its
@@ -48,7 +54,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from shearlab.errors import InputError
+from shearlab.errors import InputError, SimulationError
 from shearlab.fidelity import Fidelity
 from shearlab.material import Material
 from shearlab.protocol import YieldLocusTest
@@ -102,6 +108,9 @@ class StudyResult:
         for _, r in self.runs[adopted].iterrows():
             text += (f"\n\n{r.fidelity} seed {r.seed}: adopted from `{r.adopted_from}` (not rerun; its wall "
                      f"time as it ran there, {int(r.threads)} thread(s))")
+        stopped = self.runs.stopped.fillna("") != "" if "stopped" in self.runs else []
+        for _, r in self.runs[stopped].iterrows():
+            text += f"\n\n{r.fidelity} seed {r.seed}: stopped after {r.wall_time_s:.0f} s: {r.stopped}"
         return text
 
 
@@ -112,10 +121,28 @@ def _task(payload) -> dict:
 
     out = Path(out)
     t0 = time.perf_counter()
-    # single-threaded engines: wall times compare across rungs whatever runs beside
-    result = _locus_task((test, material, None, fidelity, seed, str(out), 1))
-    row = _task_row(fidelity.name, seed, result.facts, result.locus, time.perf_counter() - t0, out)
+    try:
+        # single-threaded engines: wall times compare across rungs whatever runs beside
+        result = _locus_task((test, material, None, fidelity, seed, str(out), 1))
+    except SimulationError as error:
+        # a guard stopped this filling: a result of the rung (it fails that often), kept
+        # like a finished task, so a restart does not repeat it (the seed fixes the run)
+        row = _stopped_row(fidelity.name, seed, str(error), time.perf_counter() - t0)
+        out.mkdir(parents=True, exist_ok=True)
+    else:
+        row = _task_row(fidelity.name, seed, result.facts, result.locus, time.perf_counter() - t0, out)
     (out / "task.json").write_text(json.dumps(row, indent=1))
+    return row
+
+
+def _stopped_row(rung: str, seed: int, cause: str, task_time_s: float) -> dict:
+    """The row of a run a numerical guard stopped: no outputs, its cause, the time it ran."""
+    row = {"fidelity": rung, "seed": seed, "wall_time_s": task_time_s, "task_time_s": task_time_s,
+           "particles": float("nan"), "particle_steps": float("nan"), "steps": float("nan"),
+           "inertial_number": float("nan"), "evaluated": False, "threads": 1, "adopted_from": "",
+           "stopped": cause}
+    row.update({f"time_{k}_s": float("nan") for k in STAGE_GROUPS})
+    row.update({name: float("nan") for name in OUTPUTS})
     return row
 
 
@@ -127,7 +154,7 @@ def _task_row(rung: str, seed: int, facts: dict, locus, task_time_s: float, out:
            "particle_steps": facts["particle_steps"], "steps": facts["steps"],
            "inertial_number": facts["inertial_number"], "evaluated": locus is not None,
            "threads": adopted.get("threads") or facts["threads"],
-           "adopted_from": adopted.get("from", "")}
+           "adopted_from": adopted.get("from", ""), "stopped": ""}
     times = dict.fromkeys(STAGE_GROUPS, 0.0)
     for stage in facts["stages"]:
         kind = stage["kind"] if stage["kind"] in ("fill", "consolidate", "preshear") else "points"
@@ -304,7 +331,8 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
     rows = []
     for name in names:
         group = runs[runs.fidelity == name]
-        row = {"fidelity": name, "replicas": len(group), "evaluated": int(group.evaluated.sum()),
+        stopped = int((group.stopped.fillna("") != "").sum()) if "stopped" in group else 0
+        row = {"fidelity": name, "replicas": len(group), "evaluated": int(group.evaluated.sum()), "stopped": stopped,
                "wall_time_s": group.wall_time_s.mean(), "particle_steps": group.particle_steps.mean(),
                "particles": group.particles.mean(), "inertial_number": group.inertial_number.mean()}
         total = sum(group[f"time_{k}_s"].mean() for k in STAGE_GROUPS) or float("nan")
@@ -329,7 +357,8 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
                 ok = bool(np.isfinite(error) and abs(error) <= tolerances.of(output))
                 row[f"{output}_ok"] = ok
                 inside &= ok or name == names[-1]
-        row["within_tolerance"] = inside
+        # a rung whose runs a guard stops is not one to recommend, whatever its others give
+        row["within_tolerance"] = inside and (stopped == 0 or name == names[-1])
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -372,14 +401,18 @@ def study_markdown(table: pd.DataFrame, recommended: str, finest: str, tolerance
             cells.append(f"{_cell(r[o])} ± {_cell(r[f'{o}_spread'])} ({err})")
         share = " / ".join(f"{100 * r[f'share_{k}']:.0f} %" for k in STAGE_GROUPS)
         name = f"**{r.fidelity}**" if r.fidelity == recommended else r.fidelity
-        lines.append(f"| {name} | {r.replicas} | {r.wall_time_s:.0f} | {r.particle_steps:.3g} | "
+        runs = f"{r.replicas} ({int(r.stopped)} stopped)" if r.get("stopped", 0) else f"{r.replicas}"
+        lines.append(f"| {name} | {runs} | {r.wall_time_s:.0f} | {r.particle_steps:.3g} | "
                      + " | ".join(cells) + f" | {share} |")
     lines.append("")
     lines.append(f"Errors against `{finest}` (the finest rung); tolerances {tolerances.angle_deg:g}° on φlin "
                  f"and φe, {100 * tolerances.relative:g} % on τc and σc. Recommended (cheapest inside them): "
                  f"**{recommended}**. Spread = sample standard deviation over the replicas (seeds); "
                  f"the error's ± is its standard error from the spreads (s²/n of both rungs; "
-                 f"a rung of one run adds nothing, so with one {finest} run it is a lower bound).")
+                 f"a rung of one run adds nothing, so with one {finest} run it is a lower bound). A run a "
+                 f"numerical guard stopped has no outputs; its rung's statistics are those of the others, "
+                 f"its wall time (until the stop) is in the rung's mean, and a rung with a stopped run "
+                 f"is not recommended.")
     return "\n".join(lines)
 
 
@@ -395,7 +428,7 @@ def write_study(result: StudyResult) -> None:
                  "rungs": {}}
     for _, r in result.table.iterrows():
         estimates["rungs"][r.fidelity] = {
-            "replicas": int(r.replicas), "wall_time_s": float(r.wall_time_s),
+            "replicas": int(r.replicas), "stopped": int(r.stopped), "wall_time_s": float(r.wall_time_s),
             **{f"{o}_error": _finite(r[f"{o}_error"]) for o in OUTPUTS},
             **{f"{o}_error_se": _finite(r[f"{o}_error_se"]) for o in OUTPUTS},
             **{f"{o}_spread": _finite(r[f"{o}_spread"]) for o in OUTPUTS}}

@@ -72,6 +72,34 @@ def test_errors_spread_and_the_cheapest_rung_inside_the_tolerances():
     assert recommend(strict, Tolerances(relative=0.05)) == "finest"
 
 
+def test_a_run_a_guard_stops_is_a_result_of_its_rung_not_the_end_of_the_study(tmp_path, monkeypatch):
+    import shearlab.run
+    from shearlab.errors import SimulationError
+    from shearlab.study import StudyResult, _task
+
+    def stopped(payload):
+        raise SimulationError("overlap 10 % of a radius at 0.63 s: the contacts are too soft for the load")
+
+    monkeypatch.setattr(shearlab.run, "_locus_task", stopped)
+    row = _task((None, None, Fidelity.load("quick"), 2, str(tmp_path / "quick" / "seed-2")))
+    assert not row["evaluated"] and "too soft" in row["stopped"] and np.isnan(row["phi_e_deg"])
+    assert json.loads((tmp_path / "quick" / "seed-2" / "task.json").read_text())["stopped"] == row["stopped"]
+    # the rung's statistics are its other runs'; it is not recommended even inside the tolerances
+    runs = _runs({"coarse": [dict(t=1, phi_e_deg=45.0, phi_lin_deg=37, tau_c_kpa=2.0, sigma_c_kpa=8.0)] * 2,
+                  "finest": [dict(t=100, phi_e_deg=45.0, phi_lin_deg=37.0, tau_c_kpa=2.0, sigma_c_kpa=8.0)] * 2})
+    runs["stopped"] = ""
+    runs = pd.concat([runs, pd.DataFrame([{**row, "fidelity": "coarse", "seed": 3}])], ignore_index=True)
+    table = summarise(runs, ["coarse", "finest"], Tolerances())
+    coarse = table.iloc[0]
+    assert coarse.replicas == 3 and coarse.evaluated == 2 and coarse.stopped == 1
+    assert coarse.phi_e_deg == 45.0 and coarse.phi_e_deg_error == 0.0 and not coarse.within_tolerance
+    assert recommend(table, Tolerances()) == "finest"
+    text = StudyResult(runs, table, "finest", "finest", Tolerances()).markdown()
+    assert "| coarse | 3 (1 stopped) |" in text and "coarse seed 3: stopped after" in text and "too soft" in text
+    without = summarise(runs[runs.stopped == ""], ["coarse", "finest"], Tolerances())
+    assert recommend(without, Tolerances()) == "coarse"   # the same runs without the stop: coarse
+
+
 def test_bad_tolerances_and_ladders_are_refused():
     with pytest.raises(InputError, match="tolerance-deg"):
         Tolerances(angle_deg=0.0)

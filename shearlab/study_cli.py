@@ -41,6 +41,9 @@ def study_command(
         out = out or Path("runs") / f"study-{card.stem}"
 
         def progress(key, row):
+            if row.get("stopped"):
+                typer.echo(f"  {key[0]} seed {key[1]}: stopped after {row['wall_time_s']:.0f} s: {row['stopped']}")
+                return
             typer.echo(f"  {key[0]} seed {key[1]}: {row['wall_time_s']:.0f} s, φe {row['phi_e_deg']:.1f}°, "
                        f"τc {row['tau_c_kpa']:.2f} kPa")
 

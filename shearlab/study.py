@@ -72,6 +72,9 @@ OUTPUTS = {
     "ffc": ("ffc [-]", "relative", False),
 }
 STAGE_GROUPS = ("fill", "consolidate", "preshear", "points")
+# study.md gives a stress's error in kPa, not relative, where the finest rung's value is
+# within this of zero (a cohesionless material's τc and σc); the decision is unchanged
+NEAR_ZERO_KPA = 1.0
 ADOPTED = "adopted.json"  # in a task folder: the run folder it was adopted from
 
 
@@ -104,12 +107,13 @@ class StudyResult:
 
     def markdown(self) -> str:
         text = study_markdown(self.table, self.recommended, self.finest, self.tolerances)
-        adopted = self.runs.adopted_from.fillna("") != "" if "adopted_from" in self.runs else []
-        for _, r in self.runs[adopted].iterrows():
+        def marked(column):  # the runs with a text in ``column`` (absent from older task.json)
+            return self.runs[self.runs[column].fillna("") != ""] if column in self.runs else self.runs.iloc[:0]
+
+        for _, r in marked("adopted_from").iterrows():
             text += (f"\n\n{r.fidelity} seed {r.seed}: adopted from `{r.adopted_from}` (not rerun; its wall "
                      f"time as it ran there, {int(r.threads)} thread(s))")
-        stopped = self.runs.stopped.fillna("") != "" if "stopped" in self.runs else []
-        for _, r in self.runs[stopped].iterrows():
+        for _, r in marked("stopped").iterrows():
             text += f"\n\n{r.fidelity} seed {r.seed}: stopped after {r.wall_time_s:.0f} s: {r.stopped}"
         return text
 
@@ -348,6 +352,7 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
             row[output] = mean
             row[f"{output}_spread"] = values.std(ddof=1) if len(values) >= 2 else float("nan")
             error = mean - reference
+            row[f"{output}_error_abs"] = error  # in the output's unit
             if kind == "relative":
                 error = error / abs(reference) if reference not in (0.0,) and np.isfinite(reference) else float("nan")
             row[f"{output}_error"] = error
@@ -390,14 +395,19 @@ def study_markdown(table: pd.DataFrame, recommended: str, finest: str, tolerance
     lines = ["| fidelity | replicas | wall time [s] | particle-steps | " +
              " | ".join(OUTPUTS[o][0] + " mean ± spread (error)" for o in OUTPUTS) + " | time: fill / consol. / preshear / points |",
              "|" + "---|" * (5 + len(OUTPUTS))]
+    reference = table[table.fidelity == finest].iloc[0]
     for _, r in table.iterrows():
         cells = []
-        for o, (_, kind, _) in OUTPUTS.items():
+        for o, (label, kind, _) in OUTPUTS.items():
             error, se = r[f"{o}_error"], r.get(f"{o}_error_se", float("nan"))
             err = ("–" if not math.isfinite(error) else
                    (f"{error:+.1f}°" if kind == "absolute" else f"{100 * error:+.0f} %"))
             if math.isfinite(error) and math.isfinite(se):
                 err += f" ± {se:.1f}°" if kind == "absolute" else f" ± {100 * se:.0f} %"
+            near_zero = "kPa" in label and abs(reference[o]) < NEAR_ZERO_KPA and r.fidelity != finest
+            if near_zero and math.isfinite(r.get(f"{o}_error_abs", float("nan"))):
+                # a ratio to a cohesionless reference (τc ≈ 0) is round-off: the difference instead
+                err = f"{r[f'{o}_error_abs']:+.2f} kPa against ≈ 0"
             cells.append(f"{_cell(r[o])} ± {_cell(r[f'{o}_spread'])} ({err})")
         share = " / ".join(f"{100 * r[f'share_{k}']:.0f} %" for k in STAGE_GROUPS)
         name = f"**{r.fidelity}**" if r.fidelity == recommended else r.fidelity

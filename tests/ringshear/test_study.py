@@ -67,6 +67,15 @@ def test_errors_spread_and_the_cheapest_rung_inside_the_tolerances():
     single = summarise(_runs({"coarse": [dict(t=1, phi_e_deg=40.0)], "finest": [dict(t=9, phi_e_deg=44.0)]}),
                        ["coarse", "finest"], Tolerances()).iloc[0]
     assert np.isnan(single.phi_e_deg_error_se)                          # no spread anywhere: unknown
+    from shearlab.study import StudyResult
+    assert "stopped after" not in StudyResult(runs, table, "middle", "finest", Tolerances()).markdown()  # old task.json
+    # a cohesionless reference (τc ≈ 0): study.md gives the difference in kPa, not a ratio to round-off
+    from shearlab.study import study_markdown
+    dry = _runs({"coarse": [dict(t=1, tau_c_kpa=1.2), dict(t=1, tau_c_kpa=1.4)], "finest": [dict(t=9, tau_c_kpa=-0.01)]})
+    dry_table = summarise(dry, ["coarse", "finest"], Tolerances())
+    assert dry_table.iloc[0].tau_c_kpa_error_abs == pytest.approx(1.31)
+    text = study_markdown(dry_table, "finest", "finest", Tolerances())
+    assert "(+1.31 kPa against ≈ 0)" in text and "%" not in text.split("\n")[2].split("|")[5]
     # a tighter tolerance on stresses rules the middle rung out
     strict = summarise(runs, ["coarse", "middle", "finest"], Tolerances(relative=0.05))
     assert recommend(strict, Tolerances(relative=0.05)) == "finest"

@@ -436,11 +436,14 @@ def write_study(result: StudyResult) -> None:
                  "finest": result.finest, "recommended": result.recommended,
                  "tolerances": {"angle_deg": result.tolerances.angle_deg, "relative": result.tolerances.relative},
                  "rungs": {}}
+    finest_row = result.table[result.table.fidelity == result.finest].iloc[0]
     for _, r in result.table.iterrows():
         estimates["rungs"][r.fidelity] = {
             "replicas": int(r.replicas), "stopped": int(r.stopped), "wall_time_s": float(r.wall_time_s),
             **{f"{o}_error": _finite(r[f"{o}_error"]) for o in OUTPUTS},
             **{f"{o}_error_se": _finite(r[f"{o}_error_se"]) for o in OUTPUTS},
+            **{f"{o}_error_abs": _finite(r[f"{o}_error_abs"]) for o in OUTPUTS},
+            **{f"{o}_finest": _finite(finest_row[o]) for o in OUTPUTS},
             **{f"{o}_spread": _finite(r[f"{o}_spread"]) for o in OUTPUTS}}
     (out / "error_estimates.json").write_text(json.dumps(estimates, indent=1))
     _plot(result, out / "study.png")
@@ -519,6 +522,10 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
     parts = []
     for output, (label, kind, _) in OUTPUTS.items():
         error, se = rung.get(f"{output}_error"), rung.get(f"{output}_error_se")
+        reference, difference = rung.get(f"{output}_finest"), rung.get(f"{output}_error_abs")
+        if "kPa" in label and reference is not None and difference is not None and abs(reference) < NEAR_ZERO_KPA:
+            parts.append(f"{label.split(' ')[0]} {difference:+.2f} kPa against ≈ 0")  # no ratio to round-off
+            continue
         if error is not None:
             text = f"{label.split(' ')[0]} {error:+.1f}°" if kind == "absolute" else \
                 f"{label.split(' ')[0]} {100 * error:+.0f} %"

@@ -130,6 +130,14 @@ def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
     text = error_estimate_for(quick, "copper-ore-8mc", search=tmp_path)
     assert "against fine" in text and text.endswith("φe -0.8°") and "τc +12 % ± 5 %" in text and "a locus at σpre 38.7 kPa" in text
     assert "finest rung" in error_estimate_for(Fidelity.load("fine"), "copper-ore-8mc", search=tmp_path)
+    # a cohesionless finest τc: the difference in kPa, not a ratio to round-off
+    (tmp_path / "dry").mkdir()
+    (tmp_path / "dry" / "error_estimates.json").write_text(json.dumps({
+        "material": "dry-ore", "finest": "fine", "rungs": {"quick": {
+            "replicas": 5, "wall_time_s": 200, "tau_c_kpa_error": 151.0, "tau_c_kpa_error_abs": 1.27,
+            "tau_c_kpa_finest": -0.01, "phi_e_deg_error": -5.3}}}))
+    dry = error_estimate_for(quick, "dry-ore", search=tmp_path)
+    assert "τc +1.27 kPa against ≈ 0" in dry and "15100 %" not in dry and "φe -5.3°" in dry
     # a card is known by its physics before its name: the same card shipped under another
     # name quotes its own study, not that of the name it shares a prefix with
     from shearlab.material import Material

@@ -534,7 +534,8 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
             parts.append(text)
     test = data.get("test") or {}
     of = f", {test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
-    return (f"against {data['finest']} in {path} ({data['material']}{of}, {rung['replicas']} replicas): "
+    stopped = f", {rung['stopped']} stopped by a guard" if rung.get("stopped") else ""
+    return (f"against {data['finest']} in {path} ({data['material']}{of}, {rung['replicas']} replicas{stopped}): "
             + ", ".join(parts))
 
 

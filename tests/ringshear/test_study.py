@@ -134,10 +134,11 @@ def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
     (tmp_path / "dry").mkdir()
     (tmp_path / "dry" / "error_estimates.json").write_text(json.dumps({
         "material": "dry-ore", "finest": "fine", "rungs": {"quick": {
-            "replicas": 5, "wall_time_s": 200, "tau_c_kpa_error": 151.0, "tau_c_kpa_error_abs": 1.27,
+            "replicas": 5, "stopped": 2, "wall_time_s": 200, "tau_c_kpa_error": 151.0, "tau_c_kpa_error_abs": 1.27,
             "tau_c_kpa_finest": -0.01, "phi_e_deg_error": -5.3}}}))
     dry = error_estimate_for(quick, "dry-ore", search=tmp_path)
     assert "τc +1.27 kPa against ≈ 0" in dry and "15100 %" not in dry and "φe -5.3°" in dry
+    assert "5 replicas, 2 stopped by a guard" in dry and "stopped" not in text
     # a card is known by its physics before its name: the same card shipped under another
     # name quotes its own study, not that of the name it shares a prefix with
     from shearlab.material import Material

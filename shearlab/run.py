@@ -152,8 +152,11 @@ def _run_knobs(fidelity_dict: dict) -> dict:
 
 def _identity(test, material, cell, fidelity, seed) -> str:
     """What a checkpoint must match to be resumed: the test, card, cell, fidelity and seed."""
-    return json.dumps([test.to_dict(), material.to_dict(), cell.describe(), _run_knobs(fidelity.to_dict()), seed],
-                      sort_keys=True, default=str)
+    return _identity_of(test.to_dict(), material.to_dict(), cell.describe(), fidelity.to_dict(), seed)
+
+
+def _identity_of(test: dict, card: dict, cell: dict, fidelity: dict, seed) -> str:
+    return json.dumps([test, card, cell, _run_knobs(fidelity), seed], sort_keys=True, default=str)
 
 
 def _elapsed(state: dict) -> float:
@@ -168,8 +171,7 @@ def identity_of_finished_run(facts: dict) -> str | None:
     for a ``run.json`` written before it held the card's values (``card_values``)."""
     if "card_values" not in facts:
         return None
-    return json.dumps([facts["test"], facts["card_values"], facts["cell"], _run_knobs(facts["fidelity"]),
-                       facts["seed"]], sort_keys=True, default=str)
+    return _identity_of(facts["test"], facts["card_values"], facts["cell"], facts["fidelity"], facts["seed"])
 
 
 def evaluate_points(points: pd.DataFrame):

@@ -322,7 +322,7 @@ def run_study(material: Material, test: YieldLocusTest, fidelities: list[Fidelit
     recommended = recommend(table, tolerances)
     result = StudyResult(runs, table, recommended, names[-1], tolerances, out,
                          facts={"material": material.name, "card": material.card_path,
-                                "physics": json.loads(json.dumps(card_physics(material), default=str)),
+                                "physics": card_physics(material),
                                 "test": test.to_dict(),
                                 "fidelities": {f.name: f.to_dict() for f in fidelities}})
     write_study(result)
@@ -387,6 +387,22 @@ def recommend(table: pd.DataFrame, tolerances: Tolerances) -> str:
     return str(inside.sort_values("wall_time_s").iloc[0].fidelity)
 
 
+def _error_text(output: str, error, se, finest=None, difference=None) -> str | None:
+    """An error as the study writes it: degrees or percent, ± its standard error where known;
+    a stress whose ``finest`` value is ≈ 0 (``NEAR_ZERO_KPA``) as its ``difference`` in kPa.
+    ``None`` where there is no error."""
+    label, kind, _ = OUTPUTS[output]
+    if "kPa" in label and _finite(finest) is not None and _finite(difference) is not None \
+            and abs(finest) < NEAR_ZERO_KPA:
+        return f"{difference:+.2f} kPa against ≈ 0"  # a ratio to a cohesionless reference is round-off
+    if _finite(error) is None:
+        return None
+    text = f"{error:+.1f}°" if kind == "absolute" else f"{100 * error:+.0f} %"
+    if _finite(se) is not None:
+        text += f" ± {se:.1f}°" if kind == "absolute" else f" ± {100 * se:.0f} %"
+    return text
+
+
 def _cell(value, digits=2) -> str:
     return "–" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.{digits}f}"
 
@@ -398,16 +414,9 @@ def study_markdown(table: pd.DataFrame, recommended: str, finest: str, tolerance
     reference = table[table.fidelity == finest].iloc[0]
     for _, r in table.iterrows():
         cells = []
-        for o, (label, kind, _) in OUTPUTS.items():
-            error, se = r[f"{o}_error"], r.get(f"{o}_error_se", float("nan"))
-            err = ("–" if not math.isfinite(error) else
-                   (f"{error:+.1f}°" if kind == "absolute" else f"{100 * error:+.0f} %"))
-            if math.isfinite(error) and math.isfinite(se):
-                err += f" ± {se:.1f}°" if kind == "absolute" else f" ± {100 * se:.0f} %"
-            near_zero = "kPa" in label and abs(reference[o]) < NEAR_ZERO_KPA and r.fidelity != finest
-            if near_zero and math.isfinite(r.get(f"{o}_error_abs", float("nan"))):
-                # a ratio to a cohesionless reference (τc ≈ 0) is round-off: the difference instead
-                err = f"{r[f'{o}_error_abs']:+.2f} kPa against ≈ 0"
+        for o in OUTPUTS:
+            err = _error_text(o, r[f"{o}_error"], r.get(f"{o}_error_se"),
+                              None if r.fidelity == finest else reference[o], r.get(f"{o}_error_abs")) or "–"
             cells.append(f"{_cell(r[o])} ± {_cell(r[f'{o}_spread'])} ({err})")
         share = " / ".join(f"{100 * r[f'share_{k}']:.0f} %" for k in STAGE_GROUPS)
         name = f"**{r.fidelity}**" if r.fidelity == recommended else r.fidelity
@@ -488,8 +497,10 @@ def _plot(result: StudyResult, path: Path) -> None:
 
 def card_physics(material: Material) -> dict:
     """A card's values without its labels (name, description, source, laboratory
-    reference): two cards with the same physics are the same DEM material."""
-    return {k: v for k, v in material.to_dict().items() if k not in ("name", "description", "source", "reference")}
+    reference), as JSON gives them back: two cards with the same physics are the same DEM
+    material."""
+    values = {k: v for k, v in material.to_dict().items() if k not in ("name", "description", "source", "reference")}
+    return json.loads(json.dumps(values, default=str))
 
 
 def error_estimate_for(fidelity: Fidelity, material: Material | str | None = None,
@@ -500,8 +511,7 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
     the first by path; or that none exists."""
     search = search or STUDY_DIR
     name = material if isinstance(material, str) or material is None else material.name
-    physics = None if isinstance(material, str) or material is None else \
-        json.loads(json.dumps(card_physics(material), default=str))
+    physics = None if isinstance(material, str) or material is None else card_physics(material)
     found = []
     for path in sorted(Path(search).glob("*/error_estimates.json")):
         try:
@@ -520,18 +530,12 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
         return (f"the finest rung of {path} (errors are measured against it); replica spread φe "
                 f"{_fmt(rung.get('phi_e_deg_spread'), '°')}, τc {_fmt(rung.get('tau_c_kpa_spread'), ' kPa')}")
     parts = []
-    for output, (label, kind, _) in OUTPUTS.items():
-        error, se = rung.get(f"{output}_error"), rung.get(f"{output}_error_se")
-        reference, difference = rung.get(f"{output}_finest"), rung.get(f"{output}_error_abs")
-        if "kPa" in label and reference is not None and difference is not None and abs(reference) < NEAR_ZERO_KPA:
-            parts.append(f"{label.split(' ')[0]} {difference:+.2f} kPa against ≈ 0")  # no ratio to round-off
-            continue
-        if error is not None:
-            text = f"{label.split(' ')[0]} {error:+.1f}°" if kind == "absolute" else \
-                f"{label.split(' ')[0]} {100 * error:+.0f} %"
-            if se is not None:  # error_estimates.json from before the standard error have none
-                text += f" ± {se:.1f}°" if kind == "absolute" else f" ± {100 * se:.0f} %"
-            parts.append(text)
+    for output, (label, _, _) in OUTPUTS.items():
+        # error_estimates.json from before the standard error and finest values have none
+        text = _error_text(output, rung.get(f"{output}_error"), rung.get(f"{output}_error_se"),
+                           rung.get(f"{output}_finest"), rung.get(f"{output}_error_abs"))
+        if text is not None:
+            parts.append(f"{label.split(' ')[0]} {text}")
     test = data.get("test") or {}
     of = f", {test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
     stopped = f", {rung['stopped']} stopped by a guard" if rung.get("stopped") else ""

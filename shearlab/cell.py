@@ -11,6 +11,13 @@ rotation: its torque gives the shear stress, its vertical force the normal stres
 (``../shared/DESIGN.md``; uniform τ over the annulus). The lid is servo-controlled along z
 to hold the normal stress.
 
+A sector (``sector_fraction`` f < 1, 1/f a whole number) simulates the part of the ring
+between the angles 0 and 2π f, periodic in the angle (the engine's ``Scene(sector=…)``): f of
+the particles and of the bars, and A above is the sector's area f π (Ro² - Ri²), so that σ
+and τ are the sector's force and torque over it, with the same r_m. That the sector stands
+for the whole ring is a modelling assumption (no structure longer than the sector along the
+circle); ``bench/sector.py`` measures it against the whole cell.
+
 Choices not fixed by the seed or ASTM D6773 (each a field with a default, named here):
 
 * bars: 20 on the lid and 20 on the base, one mean particle diameter high, made of spheres of
@@ -37,6 +44,19 @@ from shearlab.engine.insertion import insert_spheres
 from shearlab.errors import InputError
 from shearlab.material import Material
 
+def _fraction(value, where: str) -> float:
+    """A fraction from a file: a number or a ratio written ``1/8``."""
+    if isinstance(value, str) and "/" in value:
+        top, _, bottom = value.partition("/")
+        try:
+            return float(top) / float(bottom)
+        except (ValueError, ZeroDivisionError):
+            pass
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    raise InputError(f"{where} = {value!r}: allowed a number or a ratio such as 1/8")
+
+
 # wall order in every cell scene (the kinematic groups refer to these indices)
 BASE, INNER, OUTER, LID = 0, 1, 2, 3
 WALL_NAMES = ("base", "inner", "outer", "lid")
@@ -53,6 +73,7 @@ class RingShearCell:
     bar_height_m: float | None = None  # None: one mean particle diameter
     roughness: str = "bars"  # "bars" or "particles" (a glued monolayer)
     solid_fraction: float = 0.58  # to size the particle count from the fill height
+    sector_fraction: float = 1.0  # the part of the ring simulated (periodic in the angle)
     name: str = "standard"
 
     def __post_init__(self) -> None:
@@ -68,6 +89,24 @@ class RingShearCell:
             raise InputError(f"{where}: bar_count = {self.bar_count!r}: allowed 1 … 360")
         if not (0.3 <= self.solid_fraction <= 0.7):
             raise InputError(f"{where}: solid_fraction = {self.solid_fraction!r}: allowed 0.3 … 0.7")
+        f = self.sector_fraction
+        copies = 1.0 / f if isinstance(f, (int, float)) and f > 0 else 0.0
+        if not (0.0 < f <= 1.0 and (f == 1.0 or (copies >= 2.0 and abs(copies - round(copies)) < 1e-9))):
+            raise InputError(f"{where}: sector_fraction = {f!r}: allowed 1 (the whole ring) or 1/k for a "
+                             f"whole number k >= 2 (1/2, 1/4, 1/5, ...)")
+        if self.roughness == "bars" and f < 1.0 and abs(self.bar_count * f - round(self.bar_count * f)) > 1e-9:
+            raise InputError(f"{where}: sector_fraction = {f!r} with bar_count = {self.bar_count}: allowed a "
+                             f"fraction that holds a whole number of bars (bar_count x sector_fraction "
+                             f"= {self.bar_count * f:g}); e.g. {self._bar_fractions()}")
+
+    def _bar_fractions(self) -> str:
+        ks = [k for k in range(2, self.bar_count + 1) if self.bar_count % k == 0]
+        return ", ".join(f"1/{k}" for k in ks[:6]) or "1"
+
+    @property
+    def sector_angle(self) -> float:
+        """The simulated sector's angle (rad): 2π × ``sector_fraction``."""
+        return 2.0 * math.pi * self.sector_fraction
 
     @classmethod
     def standard(cls) -> "RingShearCell":
@@ -98,16 +137,19 @@ class RingShearCell:
                 changes[keys[key]] = float(value) / 1000.0
             elif key in ("bar_count", "roughness", "solid_fraction", "name"):
                 changes[key] = value
+            elif key == "sector_fraction":
+                changes[key] = _fraction(value, f"{source}: cell.sector_fraction")
             else:
-                allowed = sorted(list(keys) + ["bar_count", "roughness", "solid_fraction", "name", "preset"])
+                allowed = sorted(list(keys) + ["bar_count", "roughness", "solid_fraction", "sector_fraction",
+                                               "name", "preset"])
                 raise InputError(f"{source}: cell.{key}: unknown key; allowed {allowed}")
         return replace(base, **changes)
 
     # ---- geometry -------------------------------------------------------------------------
     @property
     def area_m2(self) -> float:
-        """Annulus area ``A = π (Ro² - Ri²)``."""
-        return math.pi * (self.outer_radius_m**2 - self.inner_radius_m**2)
+        """Area of the simulated annulus ``A = f π (Ro² - Ri²)`` (f = ``sector_fraction``)."""
+        return self.sector_fraction * math.pi * (self.outer_radius_m**2 - self.inner_radius_m**2)
 
     @property
     def shear_radius_m(self) -> float:
@@ -137,9 +179,9 @@ class RingShearCell:
                              f"{1e3 * self.MIN_WIDTH_DIAMETERS * d:g} ({self.MIN_WIDTH_DIAMETERS:g} mean particle diameters)")
 
     def particle_count(self, material: Material) -> int:
-        """Spheres that fill the cell to ``fill_height_m`` at ``solid_fraction``."""
-        return material.particle_count(self.inner_radius_m, self.outer_radius_m,
-                                       self.fill_height_m, self.solid_fraction)
+        """Spheres that fill the cell (its sector) to ``fill_height_m`` at ``solid_fraction``."""
+        return int(round(self.sector_fraction * material.particle_count(
+            self.inner_radius_m, self.outer_radius_m, self.fill_height_m, self.solid_fraction)))
 
     def bar_height(self, material: Material) -> float:
         return self.bar_height_m if self.bar_height_m is not None else 2.0 * material.size_distribution.mean_radius()
@@ -149,7 +191,8 @@ class RingShearCell:
         return {"name": self.name, "inner_radius_mm": 1e3 * self.inner_radius_m,
                 "outer_radius_mm": 1e3 * self.outer_radius_m, "fill_height_mm": 1e3 * self.fill_height_m,
                 "area_mm2": 1e6 * self.area_m2, "shear_radius_mm": 1e3 * self.shear_radius_m,
-                "roughness": self.roughness, "bar_count": self.bar_count}
+                "roughness": self.roughness, "bar_count": self.bar_count,
+                "sector_fraction": self.sector_fraction}
 
     # ---- roughness ------------------------------------------------------------------------
     def roughness_spheres(self, material: Material, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -158,12 +201,14 @@ class RingShearCell:
         height = self.bar_height(material)
         if self.roughness == "particles":
             radii = np.full(int(0.5 * self.area_m2 / (math.pi * r_bar**2)), r_bar)
-            pos = insert_spheres(radii, "annulus", (self.inner_radius_m, self.outer_radius_m, 0.0, 2 * r_bar),
-                                 seed=int(rng.integers(2**31)))
+            pos = insert_spheres(radii, "annulus", (self.inner_radius_m, self.outer_radius_m, 0.0, 2 * r_bar,
+                                                    self.sector_angle), seed=int(rng.integers(2**31)))
             return pos, r_bar
         layers = max(1, int(round((height - r_bar) / r_bar)))
         radial = np.arange(self.inner_radius_m + r_bar, self.outer_radius_m - r_bar + 1e-12, r_bar)
         angles = 2.0 * math.pi * np.arange(self.bar_count) / self.bar_count
+        if self.sector_fraction < 1.0:  # the sector's bars, half a bar pitch off the seams
+            angles = angles[: int(round(self.bar_count * self.sector_fraction))] + math.pi / self.bar_count
         z = r_bar + r_bar * np.arange(layers) * (height - 2 * r_bar) / max(1, layers - 1) / r_bar \
             if layers > 1 else np.array([height - r_bar])
         z = np.atleast_1d(z)
@@ -257,14 +302,15 @@ def build_cell(cell: RingShearCell, material: Material, *, seed: int = 1, dt_saf
     # shallow or narrow cell the walls take a large part of it, so size the region on the
     # centres' annulus and add the two end layers
     r_max = float(radii.max())
-    centre_area = math.pi * ((cell.outer_radius_m - r_max) ** 2 - (cell.inner_radius_m + r_max) ** 2)
+    centre_area = cell.sector_fraction * math.pi * ((cell.outer_radius_m - r_max) ** 2
+                                                    - (cell.inner_radius_m + r_max) ** 2)
     if centre_area <= 0.0:
         raise InputError(f"cell: outer_radius_mm - inner_radius_mm = {1e3 * (cell.outer_radius_m - cell.inner_radius_m):g}: "
                          f"allowed more than the largest particle diameter ({2e3 * r_max:g} mm)")
     height = particle_volume / (insertion_fraction * centre_area)
     z0 = bar_height
     z1 = z0 + 1.15 * height + 2.0 * r_max
-    pos = insert_spheres(radii, "annulus", (cell.inner_radius_m, cell.outer_radius_m, z0, z1),
+    pos = insert_spheres(radii, "annulus", (cell.inner_radius_m, cell.outer_radius_m, z0, z1, cell.sector_angle),
                          seed=int(rng.integers(2**31)))
     lid_z = z1 + bar_height + 2e-3
     base_pts, r_bar = cell.roughness_spheres(material, rng)
@@ -283,6 +329,7 @@ def build_cell(cell: RingShearCell, material: Material, *, seed: int = 1, dt_saf
     ]
     scene = Scene(all_r, all_pos, density=material.density, law=material.contact_law(), walls=walls,
                   kinematic=kinematic, dt_safety=dt_safety, max_stress=max_stress_pa,
+                  sector=cell.sector_angle if cell.sector_fraction < 1.0 else None,
                   impact_speed=max(max_speed_m_s, math.sqrt(2 * 9.81 * z1)), threads=threads,
                   ledger=ledger)
     scene.set_law(material.filling_contact_law())

@@ -49,6 +49,14 @@ CHECKPOINT_EVERY_S = 300.0  # wall time between checkpoints inside a long stage
 SHEAR_ZONE_DIAMETERS = 10.0  # shear-band thickness for the inertial number (Schulze: ~10 d)
 
 
+def _sector_text(fraction: float, bar_count: int) -> str:
+    """How a report names a sector cell ('' for the whole ring)."""
+    if fraction >= 1.0:
+        return ""
+    return (f"; a 1/{round(1 / fraction)} sector periodic in the angle ({360 * fraction:g}°, "
+            f"{round(bar_count * fraction)} of the bars)")
+
+
 @dataclass
 class Result:
     """A finished (or partly finished) test."""
@@ -87,7 +95,8 @@ class Result:
                     f"sigma_sh {', '.join(f'{v:g}' for v in f['test']['sigma_sh_kpa'])} kPa",
             "sequence": f["mode"],
             "cell": f"Ri {cell['inner_radius_mm']:g} mm, Ro {cell['outer_radius_mm']:g} mm, fill "
-                    f"{cell['fill_height_mm']:g} mm, {cell['bar_count']} bars, r_m {cell['shear_radius_mm']:.2f} mm",
+                    f"{cell['fill_height_mm']:g} mm, {cell['bar_count']} bars, r_m {cell['shear_radius_mm']:.2f} mm"
+                    + _sector_text(cell.get("sector_fraction", 1.0), cell["bar_count"]),
             "particles": f"{f['particles']} (+ {f['bar_particles']} bar spheres)",
             "stiffness scale": f["stiffness_scale"],
             "shear velocity [mm/s]": self.fidelity.shear_velocity_mm_s,

@@ -23,7 +23,8 @@ ANNULUS = 1
 @kernel
 def _insert(radii, kind, bounds, seed, max_attempts, gap):
     """Place ``radii`` (sorted, largest first). ``bounds``: box ``(x0, x1, y0, y1, z0, z1)``
-    or annulus ``(r_in, r_out, -, -, z0, z1)`` about the z axis. Returns ``(pos, placed)``."""
+    or annulus ``(r_in, r_out, angle, -, z0, z1)`` about the z axis, between the angles 0 and
+    ``angle`` (2π: the whole annulus). Returns ``(pos, placed)``."""
     np.random.seed(seed)
     n = radii.shape[0]
     pos = np.zeros((n, 3))
@@ -54,9 +55,13 @@ def _insert(radii, kind, bounds, seed, max_attempts, gap):
                 a = bounds[0] + r
                 b = bounds[1] - r
                 rho = math.sqrt(a * a + (b * b - a * a) * np.random.random())
-                phi = 2.0 * math.pi * np.random.random()
+                phi = bounds[2] * np.random.random()
                 x = rho * math.cos(phi)
                 y = rho * math.sin(phi)
+                # in a sector, a centre at least its radius from both seams: no sphere
+                # overlaps another's image across a seam
+                if bounds[2] < 2.0 * math.pi and (y < r or x * math.sin(bounds[2]) - y * math.cos(bounds[2]) < r):
+                    continue
             z = bounds[4] + r + (bounds[5] - bounds[4] - 2 * r) * np.random.random()
             cx = min(nc[0] - 1, max(0, int((x - lo[0]) / (hi[0] - lo[0]) * nc[0])))
             cy = min(nc[1] - 1, max(0, int((y - lo[1]) / (hi[1] - lo[1]) * nc[1])))
@@ -100,7 +105,9 @@ def insert_spheres(radii, region: str, bounds, *, seed: int = 0, max_attempts: i
     """Non-overlapping centres for ``radii`` in a region, in the order of ``radii``.
 
     ``region='box'``: ``bounds = (x0, x1, y0, y1, z0, z1)``; ``region='annulus'``:
-    ``bounds = (r_inner, r_outer, z0, z1)`` about the z axis. ``gap`` is a clearance kept
+    ``bounds = (r_inner, r_outer, z0, z1)`` about the z axis, or ``(r_inner, r_outer, z0, z1,
+    angle)`` for the sector between the angles 0 and ``angle`` (rad; each centre at least its
+    radius from both seams, for an engine sector periodic in the angle). ``gap`` is a clearance kept
     between spheres. Raises :class:`~shearlab.errors.InputError` when the region is too
     small (the message says how many fitted).
     """
@@ -109,10 +116,14 @@ def insert_spheres(radii, region: str, bounds, *, seed: int = 0, max_attempts: i
         b = np.asarray(bounds, dtype=float).reshape(6)
         kind = BOX
     elif region == "annulus":
-        r_in, r_out, z0, z1 = (float(v) for v in bounds)
+        values = [float(v) for v in bounds]
+        r_in, r_out, z0, z1 = values[:4]
+        angle = values[4] if len(values) > 4 else 2.0 * math.pi
         if not (0.0 <= r_in < r_out):
             raise InputError(f"annulus: radii {r_in!r}, {r_out!r}: allowed 0 <= inner < outer")
-        b = np.array([r_in, r_out, 0.0, 0.0, z0, z1])
+        if not (0.0 < angle <= 2.0 * math.pi):
+            raise InputError(f"annulus: angle {angle!r} rad: allowed 0 < angle <= 2 pi")
+        b = np.array([r_in, r_out, angle, 0.0, z0, z1])
         kind = ANNULUS
     else:
         raise InputError(f"region = {region!r}: allowed 'box' or 'annulus'")

@@ -82,6 +82,31 @@ def _as_vectors(values, n: int, what: str) -> np.ndarray:
     return a
 
 
+def _check_sector(angle, periodic: bool, walls: Sequence[Wall]) -> float:
+    """The sector angle (rad) after the checks of ``Scene``'s ``sector``: one message per fault."""
+    try:
+        angle = float(angle)
+    except (TypeError, ValueError):
+        raise InputError(f"sector = {angle!r}: allowed an angle in rad, 0 < sector <= pi") from None
+    if not (0.0 < angle <= math.pi):
+        raise InputError(f"sector = {angle!r} rad: allowed 0 < sector <= pi")
+    if periodic:
+        raise InputError("sector: a scene with a periodic box: allowed one of the two")
+    z = np.array([0.0, 0.0, 1.0])
+    for w in walls:
+        where = f"sector: wall {w.name!r}"
+        if w.kind == TRIANGLE:
+            raise InputError(f"{where}: a triangle: allowed planes normal to z and cylinders on the z axis")
+        if abs(abs(float(w.normal @ z)) - 1.0) > 1e-9 or abs(abs(float(w.axis @ z)) - 1.0) > 1e-9:
+            raise InputError(f"{where}: normal {tuple(w.normal)}, axis {tuple(w.axis)}: allowed along z "
+                             "(the sector's axis)")
+        if np.hypot(w.origin[0], w.origin[1]) > 1e-12 and (w.kind != PLANE or w.omega != 0.0):
+            raise InputError(f"{where}: origin {tuple(w.origin)}: allowed on the z axis (x = y = 0)")
+        if np.hypot(w.velocity[0], w.velocity[1]) > 0.0:
+            raise InputError(f"{where}: velocity {tuple(w.velocity)}: allowed along z only")
+    return angle
+
+
 class Scene:
     """Particles, walls and contact laws, ready to advance.
 
@@ -102,6 +127,16 @@ class Scene:
     periodic
         Box lengths ``(Lx, Ly, Lz)`` (m) with 0 (or None) for non-periodic directions. The
         periodic box spans ``[0, L)``.
+    sector
+        Angle Θ (rad, 0 < Θ ≤ π) of a sector periodic in the angle about the z axis: the
+        particles between the half-planes at angles 0 and Θ stand for the whole ring, each of
+        its ``2π/Θ`` copies turned by Θ (a ring shear cell at a fraction of its particles).
+        Pairs across a seam meet the image turned by ±Θ; a particle that leaves through a
+        seam comes back through the other one, turned with its velocity, spin and contact
+        history. The walls must be symmetric about the axis: planes normal to z, cylinders on
+        the z axis, motion along and about z only, no triangles; every free particle must
+        stay at least ``cut-off / sin(Θ/2)`` from the axis (so that no two images of one
+        particle meet another). Not with ``periodic``.
     gravity
         m/s², default ``(0, 0, -9.81)``.
     dt, dt_safety
@@ -129,7 +164,7 @@ class Scene:
     """
 
     def __init__(self, radius, pos, *, density, law: ContactLaw, walls: Sequence[Wall] = (),
-                 vel=None, omega=None, kinematic=None, periodic=None,
+                 vel=None, omega=None, kinematic=None, periodic=None, sector=None,
                  gravity=(0.0, 0.0, -9.81), dt: float | None = None,
                  dt_safety: float = DEFAULT_DT_SAFETY, max_stress: float | None = None,
                  impact_speed: float | None = None, skin: float | None = None,
@@ -189,6 +224,11 @@ class Scene:
                 raise InputError(f"periodic: {periodic!r}: allowed lengths >= 0 (0 = not periodic)")
         self.periodic_length = lengths
         self._periodic = selector if np.any(lengths > 0) else None
+        self.sector_angle = 0.0
+        if sector is not None:
+            self.sector_angle = _check_sector(sector, self._periodic is not None, self.walls)
+        self.sector_cs = np.array([math.cos(self.sector_angle), math.sin(self.sector_angle)])
+        self._sector = selector if self.sector_angle > 0.0 else None
         self._ledger = selector if ledger else None
         self.energy = np.zeros(N_LEDGER)
         # history columns: tangential spring, rolling spring, MEPA normal history
@@ -329,6 +369,7 @@ class Scene:
             "rolling": self._rolling is not None,
             "cylinders": self._cylinders is not None,
             "periodic": self._periodic is not None,
+            "sector": getattr(self, "_sector", None) is not None,
             "ledger": getattr(self, "_ledger", None) is not None,
             "triangles": getattr(self, "_triangles", None) is not None,
             "conveyors": getattr(self, "_surfaces", None) is not None,
@@ -605,9 +646,7 @@ class Scene:
         touching = self.in_contact[:count].astype(bool)
         a = owner[touching]
         b = self.partner[:count][touching]
-        d = self.pos[a] - self.pos[b]
-        if self._periodic is not None:
-            d -= self.shift[:count][touching] * self.periodic_length
+        d = self._pair_gaps(a, b, np.flatnonzero(touching))
         overlap = self.radius[a] + self.radius[b] - np.linalg.norm(d, axis=1)
         rows = np.maximum(self.row_of[a], self.row_of[b])
         k_adh = np.array([lw.k_adh for lw in self.laws])
@@ -656,6 +695,59 @@ class Scene:
             offset += reach - lo + 2
         return window
 
+    def _wrap_sector(self) -> None:
+        """Turn the particles that left the sector by a multiple of Θ back into it, with their
+        velocity, spin and the contact history they hold (the pairs they come first in, their
+        wall contacts; ``neighbours.transfer_history`` turns a pair's history when its order
+        swaps). Kinematic particles turn their body coordinates too: their wall turns about
+        the same axis. Then the distance of each free particle from the axis is checked."""
+        theta = np.arctan2(self.pos[:, 1], self.pos[:, 0])
+        turns = np.floor(theta / self.sector_angle).astype(np.int64)
+        moved = np.flatnonzero(turns != 0)
+        if moved.size:
+            c = np.cos(-turns[moved] * self.sector_angle)
+            s = np.sin(-turns[moved] * self.sector_angle)
+            for name in ("pos", "vel", "omega", "body_ref"):
+                array = getattr(self, name)
+                x, y = array[moved, 0].copy(), array[moved, 1].copy()
+                array[moved, 0], array[moved, 1] = c * x - s * y, s * x + c * y
+            n_vector = 3 * (self._tangential is not None) + 3 * (self._rolling is not None)
+            for start, hist in ((self.start, self.hist), (self.wall_start, self.wall_hist)):
+                count = int(start[self.n])
+                owner_turns = np.repeat(turns, np.diff(start[: self.n + 1]))
+                slots = np.flatnonzero(owner_turns[:count] != 0)
+                if slots.size == 0:
+                    continue
+                c_k = np.cos(-owner_turns[slots] * self.sector_angle)
+                s_k = np.sin(-owner_turns[slots] * self.sector_angle)
+                for v in range(0, n_vector, 3):
+                    x, y = hist[slots, v].copy(), hist[slots, v + 1].copy()
+                    hist[slots, v], hist[slots, v + 1] = c_k * x - s_k * y, s_k * x + c_k * y
+        free = self.kin_group < 0
+        if free.any():
+            r_max = float(self.radius.max())
+            closest = float(np.hypot(self.pos[free, 0], self.pos[free, 1]).min())
+            needed = (2.0 * r_max + self.skin) / math.sin(0.5 * self.sector_angle)
+            if closest < needed:
+                message = (f"sector: a particle {closest:.4g} m from the axis: allowed >= {needed:.4g} m "
+                           f"(cut-off / sin(sector/2), so that two images of one particle never "
+                           f"meet a third); keep the particles off the axis (an inner wall) or "
+                           f"widen the sector")
+                raise (InputError if self.step_count == 0 else SimulationError)(message)
+
+    def _pair_gaps(self, owner: np.ndarray, other: np.ndarray, slots: np.ndarray) -> np.ndarray:
+        """``x_owner - x_other`` of list slots ``slots`` with their periodic image or turn."""
+        gap = self.pos[owner] - self.pos[other]
+        if self._periodic is not None:
+            gap -= self.shift[slots] * self.periodic_length
+        if getattr(self, "_sector", None) is not None:
+            turn = self.shift[slots, 0] * self.sector_angle
+            c, s = np.cos(turn), np.sin(turn)
+            x, y = self.pos[other, 0], self.pos[other, 1]
+            gap[:, 0] = self.pos[owner, 0] - (c * x - s * y)
+            gap[:, 1] = self.pos[owner, 1] - (s * x + c * y)
+        return gap
+
     def _rebuild(self) -> None:
         """Wrap periodic positions, sort by cell, rebuild the list, carry the history over."""
         n = self.n
@@ -665,6 +757,8 @@ class Scene:
             if lengths[d] > 0.0:
                 wrapped = np.floor(self.pos[:, d] / lengths[d]) * lengths[d]
                 self.pos[free, d] -= wrapped[free]
+        if getattr(self, "_sector", None) is not None:
+            self._wrap_sector()
         r_max = float(self.radius.max()) if n else 1.0
         cell_min = 2.0 * r_max + self.skin
         lo, inv_h, n_cells = nb.cell_grid(self.pos, cell_min, lengths)
@@ -699,7 +793,8 @@ class Scene:
         while True:
             start = np.zeros(n + 1, dtype=np.int64)
             count = nb.build_pairs(self.pos, self.radius, self.kin_group, self.skin, lengths, lo,
-                                   inv_h, n_cells, cell_start, start, partner, shift)
+                                   inv_h, n_cells, cell_start, start, partner, shift,
+                                   self.sector_angle)
             if count >= 0:
                 break
             capacity = int(-count * 1.5) + 16
@@ -709,7 +804,7 @@ class Scene:
         in_contact = np.zeros(partner.shape[0], dtype=np.uint8)
         n_vector = 3 * (self._tangential is not None) + 3 * (self._rolling is not None)
         nb.transfer_history(self.start, self.partner, self.hist, self.in_contact, new_of_old, start,
-                            partner, hist, in_contact, n_vector)
+                            partner, hist, in_contact, n_vector, shift, self.sector_angle)
         self.partner = partner
         self.shift = shift
         self.start = start
@@ -766,6 +861,10 @@ class Scene:
             self._ledger = None
             self.energy = np.zeros(N_LEDGER)
             self.chunk_stats = np.zeros((self.chunk_bounds.size - 1, N_CHUNK_STATS))
+        if not hasattr(self, "sector_cs"):  # a scene pickled before sectors
+            self.sector_angle = 0.0
+            self.sector_cs = np.array([1.0, 0.0])
+            self._sector = None
         if not hasattr(self, "wall_edges"):  # a scene pickled before triangles and conveyors
             self._triangles = self._surfaces = None
             self.wall_edges = np.zeros((nw, 2, 3))
@@ -792,7 +891,7 @@ class Scene:
                     self.wall_row, self.wall_servo, self.wall_measured,
                     self.wall_edges, self.wall_surface, self.wall_group,
                     self.params, self.gravity, self.dt,
-                    self.periodic_length, (0.5 * self.skin) ** 2, self.max_overlap_ratio,
+                    self.periodic_length, self.sector_cs, (0.5 * self.skin) ** 2, self.max_overlap_ratio,
                     self.speed_limit**2,
                     self.chunk_bounds, self.chunk_window, self.chunk_counter,
                     min(getattr(self, "workers", None) or self.threads, self.chunk_bounds.size - 1),
@@ -802,7 +901,8 @@ class Scene:
                     n_steps - done, sample_every, done, sample_wall, sample_scalar,
                     interval_acc, self._kick_first, self.energy,
                     self._hertz, self._mepa, self._adhesive, self._tangential, self._rolling,
-                    self._cylinders, self._periodic, self._ledger, self._triangles, self._surfaces)
+                    self._cylinders, self._periodic, self._sector, self._ledger, self._triangles,
+                    self._surfaces)
                 done += steps
                 self.step_count += steps
                 self._kick_first = 1.0
@@ -853,9 +953,7 @@ class Scene:
         if count:
             owner = np.repeat(np.arange(n), np.diff(self.start[: n + 1]))
             other = self.partner[:count]
-            gap = pos[owner] - pos[other]
-            if self._periodic is not None:
-                gap -= self.shift[:count] * self.periodic_length
+            gap = self._pair_gaps(owner, other, np.arange(count))
             depth = radius[owner] + radius[other] - np.linalg.norm(gap, axis=1)
             ratio = depth / np.minimum(radius[owner], radius[other])
             free = (self.kin_group[owner] < 0) | (self.kin_group[other] < 0)  # glued bar spheres overlap by design

@@ -4,7 +4,8 @@ One step (leapfrog, equivalent to velocity Verlet; positions at whole steps, vel
 half steps):
 
 0. the servo walls' velocities from the previous step's measured force;
-1. pair forces at ``x(t)`` with the half-step velocities, each chunk of particles writing
+1. pair forces at ``x(t)`` with the half-step velocities (in a sector periodic in the angle,
+   a pair across a seam meets the partner's image turned by ±Θ), each chunk of particles writing
    into its own window of the force buffer (race-free; the windows are summed in a fixed
    order, so a run depends on the thread count only through round-off). The threads take
    the chunks in turn from a shared counter (``jit.fetch_add``): a dynamic schedule, so a
@@ -161,9 +162,9 @@ def triangle_distances(pos, a, b, c):
 
 @kernel
 def pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start, partner, shift,
-               hist, in_contact, params, dt, periodic_length, chunk_bounds, chunk_window, force_buffer,
-               chunk_stats, scratch, scratch_index,
-               hertz, mepa, adhesive, tangential, rolling, periodic, ledger):
+               hist, in_contact, params, dt, periodic_length, sector_cs, chunk_bounds, chunk_window,
+               force_buffer, chunk_stats, scratch, scratch_index,
+               hertz, mepa, adhesive, tangential, rolling, periodic, sector, ledger):
     """Pair forces of chunk ``c``'s particles (step 1 of :func:`advance_kernel`).
 
     Each pair is visited once, from its lower-numbered particle; the force on the partner
@@ -174,6 +175,10 @@ def pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start,
     per chunk and step, the call costs nothing; the inlined law saves passing its parameter
     row and history through memory for every contact (+24-28 % particle-steps/s on the
     peer bed, measured against the out-of-line call in one process).
+
+    In a sector (``sector`` not None) a pair with ``shift[k, 0] = s`` ≠ 0 meets j's image
+    ``R(s Θ)``: j's position, velocity and spin are turned into i's frame and j's force and
+    torque back into its own (``sector_cs`` = cos Θ, sin Θ; s is ±1).
     """
     max_ratio = 0.0
     contacts = 0
@@ -204,6 +209,10 @@ def pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start,
             dx = xi - pos[j, 0]
             dy = yi - pos[j, 1]
             dz = zi - pos[j, 2]
+            if sector is not None and shift[k, 0] != 0:
+                sin_s = shift[k, 0] * sector_cs[1]
+                dx = xi - (sector_cs[0] * pos[j, 0] - sin_s * pos[j, 1])
+                dy = yi - (sin_s * pos[j, 0] + sector_cs[0] * pos[j, 1])
             if periodic is not None:
                 dx -= shift[k, 0] * periodic_length[0]
                 dy -= shift[k, 1] * periodic_length[1]
@@ -254,21 +263,34 @@ def pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start,
             if row_of[i] != 0 or row_of[j] != 0:
                 p = param_tuple(params, row_of[i] if row_of[i] > row_of[j] else row_of[j])
             h_old = load_history(hist, k, tangential, rolling, mepa)
+            vjx = vel[j, 0]
+            vjy = vel[j, 1]
+            wjx = omega[j, 0]
+            wjy = omega[j, 1]
+            cos_s = 1.0
+            sin_s = 0.0
+            if sector is not None and shift[k, 0] != 0:  # j's image: its motion in i's frame
+                cos_s = sector_cs[0]
+                sin_s = shift[k, 0] * sector_cs[1]
+                vjx = cos_s * vel[j, 0] - sin_s * vel[j, 1]
+                vjy = sin_s * vel[j, 0] + cos_s * vel[j, 1]
+                wjx = cos_s * omega[j, 0] - sin_s * omega[j, 1]
+                wjy = sin_s * omega[j, 0] + cos_s * omega[j, 1]
             fx, fy, fz, ax, ay, az, bx, by, bz, fn, h = contact_response_inline(
                 p, delta, nx, ny, nz, r_eff, m_eff, inv_ir,
                 ri - 0.5 * delta, rj - 0.5 * delta,
-                vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], vel[i, 2] - vel[j, 2],
+                vel[i, 0] - vjx, vel[i, 1] - vjy, vel[i, 2] - vel[j, 2],
                 omega[i, 0], omega[i, 1], omega[i, 2],
-                omega[j, 0], omega[j, 1], omega[j, 2],
+                wjx, wjy, omega[j, 2],
                 dt, h_old, hertz, mepa, adhesive, tangential, rolling)
             store_history(hist, k, h, tangential, rolling, mepa)
             if ledger is not None:
                 el, dm, fr, pl, st = contact_energy(
                     p, delta, nx, ny, nz, r_eff, m_eff, inv_ir,
                     ri - 0.5 * delta, rj - 0.5 * delta,
-                    vel[i, 0] - vel[j, 0], vel[i, 1] - vel[j, 1], vel[i, 2] - vel[j, 2],
+                    vel[i, 0] - vjx, vel[i, 1] - vjy, vel[i, 2] - vel[j, 2],
                     omega[i, 0], omega[i, 1], omega[i, 2],
-                    omega[j, 0], omega[j, 1], omega[j, 2],
+                    wjx, wjy, omega[j, 2],
                     dt, h_old, h, hertz, mepa, adhesive, tangential, rolling)
                 e_elastic += el
                 e_damping += dm
@@ -281,6 +303,9 @@ def pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start,
             tix += ax
             tiy += ay
             tiz += az
+            if sector is not None and shift[k, 0] != 0:  # back into j's own frame: R(-s Θ)
+                fx, fy = cos_s * fx + sin_s * fy, cos_s * fy - sin_s * fx
+                bx, by = cos_s * bx + sin_s * by, cos_s * by - sin_s * bx
             force_buffer[row0 + j, 0] -= fx
             force_buffer[row0 + j, 1] -= fy
             force_buffer[row0 + j, 2] -= fz
@@ -314,7 +339,7 @@ def advance_kernel(
     wall_kind, wall_origin, wall_normal, wall_radius, wall_vel, wall_axis, wall_omega,
     wall_angle, wall_row, wall_servo, wall_measured, wall_edges, wall_surface, wall_group,
     # laws and scene
-    params, gravity, dt, periodic_length, half_skin_sq, max_overlap_ratio,
+    params, gravity, dt, periodic_length, sector_cs, half_skin_sq, max_overlap_ratio,
     max_speed_sq,
     # work arrays
     chunk_bounds, chunk_window, chunk_counter, workers, force_buffer, chunk_stats, wall_acc, scratch, scratch_index,
@@ -322,7 +347,7 @@ def advance_kernel(
     n_steps, sample_every, step_in_call, sample_wall, sample_scalar, interval_acc,
     kick_first, energy,
     # compile-time selectors (None or not None)
-    hertz, mepa, adhesive, tangential, rolling, cylinders, periodic, ledger, triangles, surfaces,
+    hertz, mepa, adhesive, tangential, rolling, cylinders, periodic, sector, ledger, triangles, surfaces,
 ):
     n_walls = wall_kind.shape[0]
     n_chunks = chunk_bounds.shape[0] - 1
@@ -376,9 +401,9 @@ def advance_kernel(
                 if c >= n_chunks:
                     break
                 pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start, partner,
-                           shift, hist, in_contact, params, dt, periodic_length, chunk_bounds,
-                           chunk_window, force_buffer, chunk_stats, scratch, scratch_index,
-                           hertz, mepa, adhesive, tangential, rolling, periodic, ledger)
+                           shift, hist, in_contact, params, dt, periodic_length, sector_cs,
+                           chunk_bounds, chunk_window, force_buffer, chunk_stats, scratch, scratch_index,
+                           hertz, mepa, adhesive, tangential, rolling, periodic, sector, ledger)
                 fetch_add(chunk_counter, CHUNK_DONE + 8 * c, 1)  # release: its window is written
             # a worker gets here only when every pair chunk has been taken by a running worker,
             # and a pair chunk never waits: the waits below always end

@@ -1,9 +1,12 @@
 """Fidelity: the named set of knobs that trade accuracy for run time.
 
 ``quick``, ``standard`` and ``fine`` are defined in ``protocols/fidelity-<name>.yaml``, not
-here; a path to any such file works too. Knobs (units in the keys):
+here; so is ``standard-sector`` (the standard rung in a 1/5 sector of the cell), and any
+``protocols/fidelity-<name>.yaml`` is found by its name; a path to any such file works too.
+Knobs (units in the keys):
 
-* ``cell``: ``standard``, ``quick`` or a mapping of ``RingShearCell`` fields in mm;
+* ``cell``: ``standard``, ``quick`` or a mapping of ``RingShearCell`` fields in mm (and
+  ``sector_fraction``, e.g. ``1/5``: a sector periodic in the angle);
 * ``stiffness_scale``: k1, k2 and k_adh are all multiplied by it. The pull-off force of a
   MEPA contact after a preload F, ``f_min = k_adh F (k2 - k1) / (k1 (k2 + k_adh))``
   (REFERENCES §1 closed forms), depends only on the ratios k_adh/k1 and k2/k1, so a uniform
@@ -60,10 +63,12 @@ class Fidelity:
     def load(cls, name_or_path: str | Path) -> "Fidelity":
         """A named fidelity (``protocols/fidelity-<name>.yaml``) or a fidelity file."""
         path = Path(name_or_path)
-        if str(name_or_path) in NAMED:
-            path = PROTOCOL_DIR / f"fidelity-{name_or_path}.yaml"
+        shipped = PROTOCOL_DIR / f"fidelity-{name_or_path}.yaml"
+        if str(name_or_path) in NAMED or (not path.exists() and shipped.exists()):
+            path = shipped
         if not path.exists():
-            raise InputError(f"{path}: fidelity file not found: allowed one of {', '.join(NAMED)} "
+            names = sorted(f.stem.removeprefix("fidelity-") for f in PROTOCOL_DIR.glob("fidelity-*.yaml"))
+            raise InputError(f"{path}: fidelity file not found: allowed one of {', '.join(names)} "
                              f"or the path of a fidelity YAML file")
         data = read_yaml(path)
         return cls.from_dict(data, source=str(path))

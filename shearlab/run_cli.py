@@ -54,7 +54,7 @@ class _StageProgress:
 def run_command(
     card: Path = typer.Argument(..., help="material card (YAML)"),
     protocol: Path = typer.Option(DEFAULT_PROTOCOL, help="protocol file (YAML)"),
-    fidelity: str = typer.Option("quick", help="quick, standard, fine, or a fidelity YAML file"),
+    fidelity: str = typer.Option("quick", help="quick, standard, standard-sector, fine, or a fidelity YAML file"),
     out: Path = typer.Option(None, help="output folder (default runs/<card>-<fidelity>)"),
     jobs: int = typer.Option(1, help="parallel processes for independent shear points"),
     resume: bool = typer.Option(False, help="continue an interrupted run in --out"),

@@ -1,0 +1,15 @@
+# standard-sector: the standard rung's physics (cell radii, card stiffness, 20 mm/s) in a 1/5
+# sector of the standard cell, periodic in the angle: 4 of the 20 bars, about 810 of the 4055
+# copper-ore spheres, so about a fifth of a standard run's time. That a sector stands for the
+# whole ring is measured in bench/sector.py (sector runs against whole-cell standard runs).
+name: standard-sector
+description: standard cell as a 1/5 sector (72°, periodic in the angle), card stiffness, 20 mm/s
+cell:
+  preset: standard
+  sector_fraction: 1/5
+stiffness_scale: 1.0
+shear_velocity_mm_s: 20.0
+dt_safety: 0.5
+servo_speed_mm_s: 20.0
+sample_displacement_mm: 0.1
+steady_tolerance: 0.02

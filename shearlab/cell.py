@@ -187,12 +187,16 @@ class RingShearCell:
         return self.bar_height_m if self.bar_height_m is not None else 2.0 * material.size_distribution.mean_radius()
 
     def describe(self) -> dict:
-        """Dimensions in mm for run.json and reports."""
-        return {"name": self.name, "inner_radius_mm": 1e3 * self.inner_radius_m,
-                "outer_radius_mm": 1e3 * self.outer_radius_m, "fill_height_mm": 1e3 * self.fill_height_m,
-                "area_mm2": 1e6 * self.area_m2, "shear_radius_mm": 1e3 * self.shear_radius_m,
-                "roughness": self.roughness, "bar_count": self.bar_count,
-                "sector_fraction": self.sector_fraction}
+        """Dimensions in mm for run.json and reports. ``sector_fraction`` only for a sector:
+        a whole ring's description (and so the identity of its runs and checkpoints) is what
+        it was before sectors existed."""
+        described = {"name": self.name, "inner_radius_mm": 1e3 * self.inner_radius_m,
+                     "outer_radius_mm": 1e3 * self.outer_radius_m, "fill_height_mm": 1e3 * self.fill_height_m,
+                     "area_mm2": 1e6 * self.area_m2, "shear_radius_mm": 1e3 * self.shear_radius_m,
+                     "roughness": self.roughness, "bar_count": self.bar_count}
+        if self.sector_fraction < 1.0:
+            described["sector_fraction"] = self.sector_fraction
+        return described
 
     # ---- roughness ------------------------------------------------------------------------
     def roughness_spheres(self, material: Material, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:

@@ -103,3 +103,9 @@ def test_sector_stresses_are_those_of_the_whole_ring(test_material):
     # base bars have crossed a seam and were wrapped
     turned = np.degrees(sector.wall_angle[BASE])
     assert turned > 36.0 / 2
+
+
+def test_a_whole_ring_is_described_as_before_sectors():
+    """run.json and checkpoint identities of whole-cell runs made before sectors still match."""
+    assert "sector_fraction" not in RingShearCell.standard().describe()
+    assert FIFTH.describe()["sector_fraction"] == pytest.approx(0.2)

@@ -1,7 +1,8 @@
 # standard-sector: the standard rung's physics (cell radii, card stiffness, 20 mm/s) in a 1/5
 # sector of the standard cell, periodic in the angle: 4 of the 20 bars, about 810 of the 4055
 # copper-ore spheres, so about a fifth of a standard run's time. That a sector stands for the
-# whole ring is measured in bench/sector.py (sector runs against whole-cell standard runs).
+# whole ring is measured by shearlab study with this rung below standard
+# (reports/study/copper-ore-8mc-pl-0.001-sector: sector runs against whole-cell runs).
 name: standard-sector
 description: standard cell as a 1/5 sector (72°, periodic in the angle), card stiffness, 20 mm/s
 cell:

@@ -16,7 +16,8 @@ between the angles 0 and 2π f, periodic in the angle (the engine's ``Scene(sect
 the particles and of the bars, and A above is the sector's area f π (Ro² - Ri²), so that σ
 and τ are the sector's force and torque over it, with the same r_m. That the sector stands
 for the whole ring is a modelling assumption (no structure longer than the sector along the
-circle); ``bench/sector.py`` measures it against the whole cell.
+circle); ``shearlab study`` with a sector rung below the whole cell measures it
+(``reports/study/copper-ore-8mc-pl-0.001-sector``).
 
 Choices not fixed by the seed or ASTM D6773 (each a field with a default, named here):
 

@@ -82,6 +82,15 @@ def _as_vectors(values, n: int, what: str) -> np.ndarray:
     return a
 
 
+def _turn_xy(array: np.ndarray, rows, angle, x: int = 0) -> None:
+    """Turn the vectors in columns ``x, x + 1`` of ``array[rows]`` about z by ``angle`` (one
+    per row or one for all), in place."""
+    c, s = np.cos(angle), np.sin(angle)
+    u, v = array[rows, x].copy(), array[rows, x + 1].copy()
+    array[rows, x] = c * u - s * v
+    array[rows, x + 1] = s * u + c * v
+
+
 def _check_sector(angle, periodic: bool, walls: Sequence[Wall]) -> float:
     """The sector angle (rad) after the checks of ``Scene``'s ``sector``: one message per fault."""
     try:
@@ -705,24 +714,15 @@ class Scene:
         turns = np.floor(theta / self.sector_angle).astype(np.int64)
         moved = np.flatnonzero(turns != 0)
         if moved.size:
-            c = np.cos(-turns[moved] * self.sector_angle)
-            s = np.sin(-turns[moved] * self.sector_angle)
             for name in ("pos", "vel", "omega", "body_ref"):
-                array = getattr(self, name)
-                x, y = array[moved, 0].copy(), array[moved, 1].copy()
-                array[moved, 0], array[moved, 1] = c * x - s * y, s * x + c * y
+                _turn_xy(getattr(self, name), moved, -turns[moved] * self.sector_angle)
             n_vector = 3 * (self._tangential is not None) + 3 * (self._rolling is not None)
             for start, hist in ((self.start, self.hist), (self.wall_start, self.wall_hist)):
                 count = int(start[self.n])
                 owner_turns = np.repeat(turns, np.diff(start[: self.n + 1]))
                 slots = np.flatnonzero(owner_turns[:count] != 0)
-                if slots.size == 0:
-                    continue
-                c_k = np.cos(-owner_turns[slots] * self.sector_angle)
-                s_k = np.sin(-owner_turns[slots] * self.sector_angle)
                 for v in range(0, n_vector, 3):
-                    x, y = hist[slots, v].copy(), hist[slots, v + 1].copy()
-                    hist[slots, v], hist[slots, v + 1] = c_k * x - s_k * y, s_k * x + c_k * y
+                    _turn_xy(hist, slots, -owner_turns[slots] * self.sector_angle, x=v)
         free = self.kin_group < 0
         if free.any():
             r_max = float(self.radius.max())
@@ -737,15 +737,12 @@ class Scene:
 
     def _pair_gaps(self, owner: np.ndarray, other: np.ndarray, slots: np.ndarray) -> np.ndarray:
         """``x_owner - x_other`` of list slots ``slots`` with their periodic image or turn."""
-        gap = self.pos[owner] - self.pos[other]
+        image = self.pos[other]  # a copy (fancy indexing)
+        if getattr(self, "_sector", None) is not None:
+            _turn_xy(image, slice(None), self.shift[slots, 0] * self.sector_angle)
+        gap = self.pos[owner] - image
         if self._periodic is not None:
             gap -= self.shift[slots] * self.periodic_length
-        if getattr(self, "_sector", None) is not None:
-            turn = self.shift[slots, 0] * self.sector_angle
-            c, s = np.cos(turn), np.sin(turn)
-            x, y = self.pos[other, 0], self.pos[other, 1]
-            gap[:, 0] = self.pos[owner, 0] - (c * x - s * y)
-            gap[:, 1] = self.pos[owner, 1] - (s * x + c * y)
         return gap
 
     def _rebuild(self) -> None:

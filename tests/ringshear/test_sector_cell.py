@@ -16,6 +16,7 @@ import pytest
 from shearlab.cell import BASE, RingShearCell, build_cell
 from shearlab.engine import Scene
 from shearlab.errors import InputError
+from shearlab.fidelity import PROTOCOL_DIR, Fidelity
 
 from .conftest import TEST_CELL
 
@@ -109,3 +110,15 @@ def test_a_whole_ring_is_described_as_before_sectors():
     """run.json and checkpoint identities of whole-cell runs made before sectors still match."""
     assert "sector_fraction" not in RingShearCell.standard().describe()
     assert FIFTH.describe()["sector_fraction"] == pytest.approx(0.2)
+
+
+@pytest.mark.parametrize("path", sorted(PROTOCOL_DIR.glob("fidelity-*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_fidelity_loads_with_a_cell_that_tiles(path, test_material):
+    level = Fidelity.load(path.stem.removeprefix("fidelity-"))
+    assert level.name == path.stem.removeprefix("fidelity-") and level.source == str(path)
+    cell = level.cell
+    k = round(1 / cell.sector_fraction)
+    assert cell.sector_fraction == pytest.approx(1 / k) and cell.bar_count % k == 0
+    whole = replace(cell, sector_fraction=1.0)
+    assert cell.area_m2 == pytest.approx(whole.area_m2 / k, rel=1e-12)
+    assert abs(cell.particle_count(test_material) - whole.particle_count(test_material) / k) <= 0.5

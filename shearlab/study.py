@@ -208,6 +208,18 @@ def replica_counts(replicas, fidelities: list[Fidelity]) -> dict[str, int]:
     return counts
 
 
+def _adopted_before(record: Path, folder: Path) -> bool:
+    """Whether the task folder's adoption record names ``folder``: the same folder, or, in a
+    checkout moved or cloned with its study, the same relative path given again (the same
+    command line run from the new place)."""
+    if not record.exists():
+        return False
+    earlier = json.loads(record.read_text())
+    if earlier["resolved"] == str(folder.resolve()):
+        return True
+    return not Path(earlier["from"]).is_absolute() and Path(earlier["from"]) == folder
+
+
 def adopt_runs(folders, material: Material, test: YieldLocusTest, fidelities: list[Fidelity],
                counts: dict[str, int], out: Path) -> list[tuple[str, int]]:
     """Copy runs made outside the study into the task folders they are (see the module
@@ -257,8 +269,7 @@ def adopt_runs(folders, material: Material, test: YieldLocusTest, fidelities: li
         slot = out / name / f"seed-{seed}"
         if (name, seed) in [(n, s) for n, s, *_ in plan]:
             raise InputError(f"{folder}: --adopt: a second run for {name} seed {seed}: allowed one")
-        record = slot / ADOPTED
-        again = record.exists() and json.loads(record.read_text())["resolved"] == str(folder.resolve())
+        again = _adopted_before(slot / ADOPTED, folder)
         if not again and slot.exists() and any(slot.iterdir()):
             raise InputError(f"{slot}: --adopt {folder}: the study already has a run there: allowed "
                              f"an empty task folder (remove it, or study into another --out)")

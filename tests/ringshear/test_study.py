@@ -158,7 +158,7 @@ def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
 
 
 @pytest.mark.slow
-def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_path):
+def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_path, monkeypatch):
     card = tmp_path / "test-grains.yaml"
     card.write_text(yaml.safe_dump(TEST_CARD))
     protocol = tmp_path / "locus.yaml"
@@ -214,8 +214,19 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
         assert mine.adopted_from == str(out / name / "seed-1") and mine.threads == 1
     assert "adopted from" in (out2 / "study.md").read_text()
     assert CliRunner().invoke(app, args2 + adopt).exit_code == 0   # adopting again: the same study
-    # a finished run shipped without its checkpoint (as in reports/) is known by its run.json
+    # the same command, with relative paths, in a checkout moved (or cloned) with its study
     import shutil
+    monkeypatch.chdir(tmp_path)
+    relative = ["--replicas", "fast=1,slow=1", "--adopt", "study/fast/seed-1", "--adopt", "study/slow/seed-1"]
+    assert CliRunner().invoke(app, args2[:-1] + ["relative"] + relative).exit_code == 0
+    for folder in ("study", "relative"):
+        shutil.copytree(tmp_path / folder, tmp_path / "moved" / folder)
+    monkeypatch.chdir(tmp_path / "moved")
+    result = CliRunner().invoke(app, args2[:-1] + ["relative"] + relative)
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "moved" / "relative" / "study_runs.csv").read_text() == (tmp_path / "relative" / "study_runs.csv").read_text()
+    monkeypatch.chdir(tmp_path)
+    # a finished run shipped without its checkpoint (as in reports/) is known by its run.json
     shipped = tmp_path / "shipped"
     shutil.copytree(out / "slow" / "seed-1", shipped)
     (shipped / "checkpoint.pkl").unlink()

@@ -12,7 +12,12 @@ replicas and per n: φe mean and sd, and how many loci have a shear point above 
 
 A FOLDER with an ``evaluations.csv`` (a ``shearlab calibrate`` output) gives one group per
 parameter value; any other FOLDER is one group of all the runs under it.
-Last line: φe's sd pooled over the groups, with the run's own point (n = 1) and each n.
+``fit_sd_deg`` is the part of a run's φe uncertainty that comes from fitting its few shear
+points: the jackknife over them (each point left out in turn), as a standard deviation
+averaged over the group. Where it is small beside ``phi_e_sd_deg`` the scatter is between
+fillings, and more shear points per locus would not steady φe; more seeds would.
+Last line: φe's sd pooled over the groups, with the run's own point (n = 1) and each n, and
+beside each the pooled fit part.
 """
 
 from __future__ import annotations
@@ -47,17 +52,24 @@ def groups_of(folder: Path) -> dict[str, list[Path]]:
     return {folder.name: sorted(p.parent for p in folder.rglob("run.json"))}
 
 
-def phi_e_with_point_over(run: dict, windows: int) -> tuple[float, bool]:
+def phi_e_with_point_over(run: dict, windows: int) -> tuple[float, bool, float]:
     """φe of a recorded run's locus (``preshear_criterion.recorded_runs``: its preshear
-    windows) with P the mean over the last ``windows`` of them, and whether a shear point
-    lies above that P."""
+    windows) with P the mean over the last ``windows`` of them, whether a shear point lies
+    above that P, and the jackknife variance of that φe over the shear points (each point
+    left out in turn: how much of φe's scatter the fit of so few points makes)."""
     last = pd.concat(run["frames"][-windows:])
     points = pd.read_csv(run["folder"] / "points.csv")
     shear = points[points.kind == "shear"]
-    tau_pre = float(last.tau_kpa.mean())
-    locus = evaluate_locus(LocusData(run["folder"].name, float(last.sigma_kpa.mean()), tau_pre,
-                                     tuple(shear.sigma_kpa), tuple(shear.tau_kpa)))
-    return float(locus.phi_e_deg), bool(shear.tau_kpa.max() > tau_pre)
+    sigma_pre, tau_pre = float(last.sigma_kpa.mean()), float(last.tau_kpa.mean())
+
+    def phi_e(kept: pd.DataFrame) -> float:
+        return float(evaluate_locus(LocusData(run["folder"].name, sigma_pre, tau_pre, tuple(kept.sigma_kpa),
+                                              tuple(kept.tau_kpa))).phi_e_deg)
+
+    left_out = np.array([phi_e(shear.drop(index)) for index in shear.index])
+    n = left_out.size
+    jackknife_var = (n - 1) / n * float(((left_out - left_out.mean()) ** 2).sum())
+    return phi_e(shear), bool(shear.tau_kpa.max() > tau_pre), jackknife_var
 
 
 def main() -> None:
@@ -77,15 +89,17 @@ def main() -> None:
                 values = [phi_e_with_point_over(r, n) for r in runs]
                 phi = np.array([v[0] for v in values])
                 rows.append({"group": name, "seeds": len(runs), "windows": n, "phi_e_mean_deg": phi.mean(),
-                             "phi_e_sd_deg": phi.std(ddof=1), "flagged": sum(v[1] for v in values)})
+                             "phi_e_sd_deg": phi.std(ddof=1), "fit_sd_deg": np.sqrt(np.mean([v[2] for v in values])),
+                             "flagged": sum(v[1] for v in values)})
     table = pd.DataFrame(rows)
     if table.empty:
         sys.exit("no replica group with recorded runs (--min-seeds)")
     print(table.to_string(index=False, float_format=lambda v: f"{v:.2f}"))
-    pooled = {n: float(np.sqrt(np.average(t.phi_e_sd_deg ** 2, weights=t.seeds - 1)))
+    pooled = {n: (float(np.sqrt(np.average(t.phi_e_sd_deg ** 2, weights=t.seeds - 1))),
+                  float(np.sqrt(np.average(t.fit_sd_deg ** 2, weights=t.seeds))))
               for n, t in table.groupby("windows")}
-    print("φe sd pooled over the groups, P over n windows: "
-          + ", ".join(f"n {n}: {sd:.2f}°" for n, sd in pooled.items()))
+    print("φe sd pooled over the groups (of it, the fit of the shear points by jackknife), P over n windows: "
+          + ", ".join(f"n {n}: {sd:.2f}° ({fit:.2f}°)" for n, (sd, fit) in pooled.items()))
 
 
 if __name__ == "__main__":

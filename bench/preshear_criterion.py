@@ -70,13 +70,18 @@ def recorded_runs(folders: list[Path]) -> list[dict]:
     return runs
 
 
+def run_parameters(key: str) -> dict:
+    """The parameter values of a ``shearlab calibrate`` run from its ``evaluations.csv`` key
+    (the key without the seed)."""
+    return {k: v for k, v in json.loads(key).items() if k != "seed"}
+
+
 def final_point_runs(folder: Path) -> list[Path]:
     """The run folders of a ``shearlab calibrate`` output at its last evaluation's parameters
     (the calibrated point's search runs and replicas)."""
     log = pd.read_csv(folder / "evaluations.csv")
-    params = lambda key: {k: v for k, v in json.loads(key).items() if k != "seed"}  # noqa: E731
-    final = params(log.key.iloc[-1])
-    return [folder / row.folder for row in log.itertuples() if params(row.key) == final]
+    final = run_parameters(log.key.iloc[-1])
+    return [folder / row.folder for row in log.itertuples() if run_parameters(row.key) == final]
 
 
 def stop_window(stage: Preshear, frames: list[pd.DataFrame], tolerance: float) -> int | None:

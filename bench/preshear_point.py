@@ -23,7 +23,6 @@ beside each the pooled fit part.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -37,7 +36,7 @@ from shearlab.analysis.data import LocusData  # noqa: E402
 from shearlab.analysis.locus import evaluate_locus  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from preshear_criterion import recorded_runs  # noqa: E402  (the preshear windows as the run took them)
+from preshear_criterion import recorded_runs, run_parameters  # noqa: E402  (the preshear windows as the run took them)
 
 
 def groups_of(folder: Path) -> dict[str, list[Path]]:
@@ -46,7 +45,7 @@ def groups_of(folder: Path) -> dict[str, list[Path]]:
     if log.exists():
         out: dict[str, list[Path]] = {}
         for row in pd.read_csv(log).to_dict("records"):
-            values = {k: v for k, v in json.loads(row["key"]).items() if k != "seed"}
+            values = run_parameters(row["key"])
             out.setdefault(f"{folder.name} {values}", []).append(folder / row["folder"])
         return out
     return {folder.name: sorted(p.parent for p in folder.rglob("run.json"))}

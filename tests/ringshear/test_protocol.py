@@ -33,10 +33,12 @@ def test_astm_plan_represhears_before_every_point():
 def test_shipped_protocols_load(test_material):
 
     ore = Material.from_yaml(ROOT / "materials" / "copper-ore-8mc.yaml")
-    for name in ("astm-d6773.yaml", "saved-preshear.yaml", "demo.yaml"):
+    for name in ("astm-d6773.yaml", "saved-preshear.yaml", "saved-preshear-40mm.yaml", "demo.yaml"):
         test = load_protocol(ROOT / "protocols" / name, ore)
         assert test.sigma_pre_kpa == 38.7  # from the card's reference section
         assert all(0 < s < 38.7 for s in test.shear_stresses_kpa)
+    fixed = load_protocol(ROOT / "protocols" / "saved-preshear-40mm.yaml", ore).stage("preshear", sigma_kpa=38.7)
+    assert fixed.min_displacement_mm == fixed.max_displacement_mm == 40.0  # a fixed preshear length
 
 
 def test_small_locus_stages_and_outputs(finished_run, test_material):

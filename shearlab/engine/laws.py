@@ -20,7 +20,8 @@ Parameters live in one float64 array ``params[row, slot]``: row 0 is particle-pa
 row per wall follows. The slot names are the module constants below.
 
 MEPA choices the seed leaves open (see ``../shared/REFERENCES.md`` §1), each tested in
-``tests/engine/test_laws.py``:
+``tests/engine/test_laws.py`` (on the kernels) and 4 and 7 also in
+``tests/engine/test_dynamics.py`` (in the engine: repeated impacts, restitution):
 
 1. plastic overlap ``δp^n = (1 - k1/k2) δmax^n`` so that ``f2(δmax) = f1(δmax)`` for any n;
 2. update order each step: ``δmax <- max(δmax, δ)``, then ``δp``, then the branch rule (4);

@@ -174,3 +174,68 @@ def test_momentum_is_conserved_in_a_cohesive_cluster():
     assert scene.contact_count() > 100
     np.testing.assert_allclose(p1, p0, rtol=0, atol=1e-12 * np.abs(m * vel).sum())
     np.testing.assert_allclose(lx1, lx0, rtol=0, atol=1e-9 * np.abs(lx0).max())
+
+
+
+def power_law_contact_time(k, n, m_eff, speed):
+    """Duration of an elastic impact on ``f = k δ^n`` (n = 1: π sqrt(m*/k); n = 3/2: Hertz's
+    2.868 (m*²/(R* E*² v))^(1/5) with ``k = 4/3 E* sqrt(R*)``)."""
+    if n == 1.0:
+        return math.pi * math.sqrt(m_eff / k)
+    return 2.868 * (m_eff**2 * (4 / (3 * k)) ** 2 / speed) ** 0.2
+
+
+@pytest.mark.parametrize("n", [1.0, 1.5])
+@pytest.mark.parametrize("speed", [0.1, 2.0])
+def test_mepa_without_plasticity_restitution_is_the_set_value(n, speed):
+    """MEPA with k1 = k2 and no adhesion is the elastic power law ``k δ^n``; with choice 7's
+    dashpot (k_b = k1 = k2) the Tsuji form gives the set e at any speed (REFERENCES §1.7)."""
+    e, k = 0.6, {1.0: 1e6, 1.5: 1e8}[n]
+    law = ContactLaw("mepa", k1=k, k2=k, n=n, restitution=e)
+    dt = power_law_contact_time(k, n, MASS / 2, speed) / 400
+    measured, _ = binary_impact(law, speed, dt=dt)
+    assert measured == pytest.approx(e, rel=3e-3)
+
+
+def impacts_in_a_row(scene, count):
+    """Let a two-body contact close and open ``count`` times, sending the bodies back at each
+    other within a few steps of parting (their pair stays in the neighbour list); the
+    restitution of each impact from the relative speed along x (to a wall: particle 0's)."""
+    def relative_x():
+        v = scene.velocities
+        return v[1, 0] - v[0, 0] if len(v) > 1 else -v[0, 0]
+
+    out = []
+    for _ in range(count):
+        before = relative_x()
+        touched = False
+        for _ in range(20000):
+            contacts = scene.advance(5, sample_every=1).contacts.to_numpy()
+            touched |= bool(contacts.any())
+            if touched and contacts[-1] == 0:
+                break
+        out.append(-relative_x() / before)
+        scene.set_velocities(-scene.velocities)
+    return out
+
+
+@pytest.mark.parametrize("against", ["sphere", "plane"])
+def test_mepa_history_is_cleared_when_the_contact_ends(against):
+    """Choice 4 in the engine: once the overlap reaches zero the contact forgets δmax, so the
+    next impact, at the slower rebound speed, loads on k1 again and loses the same fraction of
+    its energy (the hysteresis restitution is speed independent for k_adh = 0). A contact
+    that kept δmax would reload on the k2 line below it and come back elastically (e = 1)."""
+    n, k2, speed = 1.5, 1e8, 0.5
+    law = ContactLaw("mepa", k1=k2 / 5, k2=k2, n=n)
+    lam = 0.8
+    e_hysteresis = math.sqrt(5 * (1 - lam ** ((n + 1) / n) - (n + 1) * lam * (1 - lam ** (1 / n))))
+    m_eff = MASS / 2 if against == "sphere" else MASS
+    dt = power_law_contact_time(k2 / 5, n, m_eff, speed) / 400
+    if against == "sphere":
+        scene = Scene([R, R], [[-R - 1e-9, 0, 0], [R + 1e-9, 0, 0]], vel=[[speed / 2, 0, 0], [-speed / 2, 0, 0]],
+                      density=RHO, law=law, gravity=(0, 0, 0), dt=dt, impact_speed=speed)
+    else:
+        scene = Scene([R], [[R + 1e-9, 0, 0]], vel=[[-speed, 0, 0]], density=RHO, law=law,
+                      walls=[plane((0, 0, 0), (1, 0, 0))], gravity=(0, 0, 0), dt=dt, impact_speed=speed)
+    restitutions = impacts_in_a_row(scene, 3)
+    np.testing.assert_allclose(restitutions, e_hysteresis, rtol=3e-3)

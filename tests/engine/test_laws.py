@@ -345,3 +345,75 @@ def test_a_scene_saved_before_the_plastic_limit_slot_runs_as_the_seeds_law():
     now.advance(500)
     restored.advance(500)
     np.testing.assert_array_equal(restored.pos, now.pos)
+
+
+@pytest.mark.parametrize("n", [1.0, 1.5])
+def test_mepa_damping_uses_the_stiffness_of_the_branch_in_use(n):
+    """Choice 7: the dashpot is ``α sqrt(m* k_b δ^(n-1)) v`` with k_b = k1 on virgin loading
+    and k2 on the unloading and adhesive branches, and it is not clamped: a fast pull leaves
+    the total force below the adhesive limit ``-k_adh δ^n``."""
+    from shearlab.engine import damping_factor
+
+    e, m_eff, dt, d_max = 0.5, 2e-4, 1e-7, 4e-6
+    path = ramp(0.0, d_max, 0.05 * d_max, steps=2000)  # load, then unload onto the adhesive branch
+    damped = trace_contact("mepa", mepa(n, restitution=e), path, dt=dt, m_eff=m_eff)
+    elastic = trace_contact("mepa", mepa(n), path, dt=dt, m_eff=m_eff)
+    v_approach = np.diff(np.concatenate([[0.0], path])) / dt
+    virgin = path >= np.maximum.accumulate(path)
+    k_branch = np.where(virgin, K1, K2)
+    expected = damping_factor(e, n) * np.sqrt(m_eff * k_branch * path ** (n - 1)) * v_approach
+    live = path > 0
+    np.testing.assert_allclose((damped.fn - elastic.fn).values[live], expected[live], rtol=1e-9, atol=1e-12)
+    adhesive = live & np.isclose(elastic.fn.values, -K_ADH * path**n, rtol=1e-12)
+    assert adhesive.sum() > 100 and (~virgin & ~adhesive & live).sum() > 100  # both k2 branches seen
+    assert np.all(damped.fn.values[adhesive] < -K_ADH * path[adhesive] ** n)  # unclamped tension
+
+
+@pytest.mark.parametrize("n", [1.0, 1.5])
+def test_mepa_rolling_stiffness_is_the_elastic_stiffness_at_the_history(n):
+    """Choice 8: the rolling spring's ``k_n`` is ``n k2 δmax^(n-1)`` on every branch (virgin,
+    unloading, reloading), so it does not jump between k1 and k2 when a contact near δmax
+    switches branch."""
+    from shearlab.engine.laws import normal_force, param_tuple
+
+    law = ContactLaw("mepa", k1=K1, k2=K2, k_adh=K_ADH, n=n, mu_r=0.3)
+    p = param_tuple(law.row()[None, :], 0)
+    d_max = 4e-6
+    x_max = d_max**n
+    for delta, history in ((d_max, (0.0, 0.0)), (0.8 * d_max, (x_max, d_max)), (0.999 * d_max, (x_max, d_max))):
+        out = normal_force(p, delta, 1e-3, 1e-4, 0.0, history[0], history[1], None, True, True)
+        assert out[2] == pytest.approx(n * K2 * d_max ** (n - 1), rel=1e-12)
+    # the normal force's own tangent on virgin loading is n k1 δ^(n-1): not what rolling takes
+    virgin = normal_force(p, d_max, 1e-3, 1e-4, 0.0, 0.0, 0.0, None, True, True)
+    assert virgin[0] == pytest.approx(K1 * d_max**n, rel=1e-12)
+
+
+def test_rolling_spring_dashpot_oscillates_and_decays_as_ai_type_c():
+    """Below the cap, Ai et al. (2011) type C is a damped torsional oscillator:
+    ``I_r θ'' = -k_r θ - C_r θ'`` with ``k_r = 2.25 k_n μr² R*²`` and ``C_r = η_r 2 sqrt(I_r k_r)``,
+    so it swings at ``ω_d = sqrt(k_r/I_r) sqrt(1 - η_r²)`` and each swing shrinks by
+    ``exp(-π η_r / sqrt(1 - η_r²))``. The kernel drives a body of rolling inertia I_r against a
+    fixed one (integrated here with the engine's update order: torque, then spin)."""
+    from shearlab.engine.laws import param_tuple, rolling_torque
+
+    mu_r, eta, kn, r_eff, inertia = 0.3, 0.1, 1e6, 1e-3, 1e-9
+    p = param_tuple(ContactLaw("linear", kn=kn, mu_r=mu_r, rolling_damping=eta).row()[None, :], 0)
+    k_r = 2.25 * kn * mu_r**2 * r_eff**2
+    omega_0 = math.sqrt(k_r / inertia)
+    omega_d = omega_0 * math.sqrt(1 - eta**2)
+    dt = 2 * math.pi / omega_0 / 2000
+    spin, spring = 1e-3, (0.0, 0.0, 0.0)
+    spins = []
+    for _ in range(8000):  # four periods
+        mx, my, mz, *spring = rolling_torque(p, 1e9, kn, r_eff, 1.0 / inertia, 0.0, 0.0, 1.0,
+                                             spin, 0.0, 0.0, dt, *spring)
+        assert my == mz == 0.0
+        spin += mx / inertia * dt
+        spins.append(spin)
+    spins = np.array(spins)
+    crossings = np.flatnonzero(np.diff(np.sign(spins)) != 0)
+    half_period = np.diff(crossings).mean() * dt
+    assert half_period == pytest.approx(math.pi / omega_d, rel=2e-3)
+    extremes = [np.abs(spins[a:b]).max() for a, b in zip(crossings[:-1], crossings[1:])]
+    ratios = np.array(extremes[1:]) / np.array(extremes[:-1])
+    np.testing.assert_allclose(ratios, math.exp(-math.pi * eta / math.sqrt(1 - eta**2)), rtol=5e-3)

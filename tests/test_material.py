@@ -419,7 +419,7 @@ def test_time_step_limit_against_a_hand_computation(cards):
     dt_hand = 0.17 * math.sqrt(m_min / k_max)
     load_only = material.time_step(sigma, impact_speed_m_s=0.0)
     assert math.isfinite(load_only.dt_limit)
-    assert 0.5 < load_only.dt_limit / dt_hand < 2.0
+    assert load_only.dt_limit == pytest.approx(dt_hand, rel=1e-9)
     assert 5e-7 < dt_hand < 1.2e-6  # DESIGN.md: "a stable dt is ~5e-7 s"
     # with a filling impact the limit can only be smaller; by default the card's σ_pre is the load
     derived = material.derived()

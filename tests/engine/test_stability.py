@@ -54,6 +54,40 @@ def test_time_step_scales_with_stiffness():
     assert soft.dt_limit / hard.dt_limit == pytest.approx(math.sqrt(1000 * 1000 ** (-1 / 3)), rel=1e-9)
 
 
+
+@pytest.mark.parametrize("kt_ratio, mu_s, governs", [(1.0, 0.5, "tangential"), (0.2, 0.5, "normal"),
+                                                      (1.0, 0.0, "normal")])
+def test_time_step_limit_takes_the_stiffest_branch(kt_ratio, mu_s, governs):
+    """``dt = 0.17 sqrt(m_min/k_max)`` with ``k_max`` the larger of k_n and 3.5 k_t (a
+    tangential spring coupled to rotation acts on 2/7 m*); without friction k_t plays no part.
+    The smallest sphere sets m_min."""
+    kn = 1e6
+    law = ContactLaw("linear", kn=kn, kt=kt_ratio * kn, mu_s=mu_s)
+    r = np.array([R, 2 * R, 1.5 * R])
+    m = 4 / 3 * math.pi * r**3 * RHO
+    k_max = 3.5 * kt_ratio * kn if governs == "tangential" else kn
+    limit = estimate_time_step([law], r, m)
+    assert limit.dt_limit == pytest.approx(0.17 * math.sqrt(m.min() / k_max), rel=1e-12)
+    assert limit.max_stiffness == pytest.approx(k_max, rel=1e-12)
+
+
+def test_time_step_limit_under_an_impact_uses_the_impact_overlap():
+    """An impact at v stops at ``½ m* v² = k1 δ^(n+1)/(n+1)`` (virgin loading); MEPA's
+    stiffest branch there is the unloading tangent ``n k2 δ^(n-1)``; sphere-wall contacts
+    (m* = m, R* = R) reach deeper than sphere-sphere ones (m* = m/2) and set the step."""
+    law = ContactLaw("mepa", **TABLE1)
+    r = np.array([R])
+    m = 4 / 3 * math.pi * r**3 * RHO
+    speed, n = 3.0, 1.5
+    delta = ((n + 1) * m[0] * speed**2 / (2 * TABLE1["k1"])) ** (1 / (n + 1))
+    k_max = max(n * TABLE1["k2"] * delta ** (n - 1), 3.5 * n * TABLE1["k1"] * delta ** (n - 1))
+    limit = estimate_time_step([law, law], r, m, impact_speed=speed)
+    assert limit.max_overlap == pytest.approx(delta, rel=1e-12)
+    assert limit.dt_limit == pytest.approx(0.17 * math.sqrt(m[0] / k_max), rel=1e-12)
+    pair_only = estimate_time_step([law], r, m, impact_speed=speed)
+    assert pair_only.max_overlap == pytest.approx(delta * 2 ** (-1 / (n + 1)), rel=1e-12)
+    assert pair_only.dt_limit > limit.dt_limit
+
 def test_dt_over_the_limit_is_refused_with_the_limit():
     law = ContactLaw("mepa", **TABLE1)
     probe = settling_column(law)

@@ -382,6 +382,30 @@ def test_plastic_limit_reaches_the_laws_and_scales_with_the_stiffness():
         Material.from_dict(data)
 
 
+
+@pytest.mark.parametrize("scale", [1e-3, 0.1, 10.0])
+def test_stiffness_scale_keeps_the_pull_off_force_of_a_preloaded_contact(scale):
+    """The fidelity rule (no plastic limit, the seed's law): k1, k2 and k_adh all × s.
+    A contact loaded to F on virgin loading and pulled apart then holds
+    ``F k_adh (k2 - k1) / (k1 (k2 + k_adh))`` at most (seed eqs. 1-3), a ratio of the three
+    stiffnesses, so the scaled card's contact pulls off at the same force."""
+    from shearlab.engine import trace_contact
+
+    material = Material.from_dict(card_dict())
+    scaled = material.with_stiffness_scale(scale)
+    for name in ("loading_stiffness", "unloading_stiffness", "k_adh"):
+        assert getattr(scaled, name) == pytest.approx(scale * getattr(material, name), rel=1e-12)
+    assert scaled.n == material.n and scaled.plastic_limit == 0.0
+    preload = 2.0  # N
+    k1, k2, k_adh = material.loading_stiffness, material.unloading_stiffness, material.k_adh
+    expected = preload * k_adh * (k2 - k1) / (k1 * (k2 + k_adh))
+    for card in (material, scaled):
+        law = card.contact_law()
+        d_max = (preload / law.k1) ** (1 / law.n)
+        path = np.concatenate([np.linspace(0, d_max, 2000), np.linspace(d_max, 0, 20001)[1:]])
+        pull_off = -trace_contact(law, overlaps=path).fn.min()
+        assert pull_off == pytest.approx(expected, rel=1e-3)
+
 # ---- derived values -----------------------------------------------------------------------------
 def test_k2_and_k1_derived_from_e_nu_r_when_absent():
     data = card_dict()

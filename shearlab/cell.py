@@ -22,10 +22,14 @@ circle); ``shearlab study`` with a sector rung below the whole cell measures it
 Choices not fixed by the seed or ASTM D6773 (each a field with a default, named here):
 
 * bars: 20 on the lid and 20 on the base, one mean particle diameter high, made of spheres of
-  the mean particle radius at half-radius spacing along the radius (the seed does not
-  describe its cell's bars; Schulze's cells have radial bars on lid and base);
+  the mean particle radius one radius apart (half a diameter) along the radius (the seed
+  does not describe its cell's bars; Schulze's cells have radial bars on lid and base);
 * the cylinders' friction is the card's ``wall_friction`` (Table 1: 0), the base and lid
-  friction its ``base_friction`` (0.7), for the bar spheres too;
+  friction its ``base_friction`` (0.7), for the bar spheres too (a contact with a glued
+  sphere takes its wall's law; tests/engine/test_walls.py);
+* the bulk density ``rho_b_kg_m3`` is the free particles' mass over ``A h``, h the lid's
+  face above the base, with the bars' volume inside (as a tester's cell volume below the
+  lid; not subtracted);
 * filling: random insertion at solid fraction 0.33 into a taller annulus, then settling
   under gravity with the lid lifted (``protocol.Fill``: until the bed is at rest; the card's
   adhesion fraction during filling applies), then the lid is lowered onto the bed.

@@ -92,3 +92,27 @@ def test_kinematic_group_moves_rigidly_and_reports_its_forces():
                   kinematic=[0, -1])
     samples = scene.advance(int(0.1 / scene.dt), sample_every=int(0.01 / scene.dt))
     assert samples.lid_fz_n.iloc[-1] == pytest.approx(-MASS * G, rel=1e-3)
+
+
+
+@pytest.mark.parametrize("mu_wall", [0.6, 0.1])
+def test_a_kinematic_sphere_contacts_with_its_walls_law(mu_wall):
+    """A contact between a free sphere and a sphere glued to a wall takes the wall's law
+    (the ring shear cell's bars take the base and lid friction, ``shearlab/cell.py``). A
+    sphere resting on a glued sphere whose wall spins it about a horizontal axis through its
+    centre (the support stays put, its top slides at 0.2 m/s) is dragged at ``μ_wall g``
+    while it slips, not at the particles' μ (0.3)."""
+    law = ContactLaw("linear", kn=1e4, restitution=0.3, mu_s=0.3)
+    wall = plane((0, 0, 0), (0, 0, 1), axis=(1, 0, 0), name="lid", law=law.with_(mu_s=mu_wall))
+    overlap = MASS * G / 1e4  # resting
+    scene = Scene([R, R], [[0, 0, 0], [0, 0, 2 * R - overlap]], density=RHO, law=law, walls=[wall],
+                  kinematic=[0, -1], dt=2e-6)
+    scene.advance(500)
+    scene.set_wall_motion("lid", omega=0.2 / R)
+    scene.advance(100)
+    v0, t0 = scene.velocities[1, 1], scene.time
+    samples = scene.advance(500, sample_every=100)
+    accel = (scene.velocities[1, 1] - v0) / (scene.time - t0)
+    assert samples.contacts.min() == 1
+    np.testing.assert_allclose(scene.angular_velocities[0], [0.2 / R, 0, 0], rtol=1e-12)
+    assert -accel == pytest.approx(mu_wall * G, rel=5e-3)  # the top of the support moves along -y

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from shearlab.cell import CellModel, RingShearCell, build_cell
@@ -122,3 +123,24 @@ def test_a_nearly_empty_or_narrow_cell_is_refused_before_anything_is_built(test_
     with pytest.raises(InputError, match=message):
         run_test(small_test(), test_material, cell=cell, fidelity=TEST_FIDELITY, out=tmp_path / "never")
     assert not (tmp_path / "never").exists()
+
+
+def test_records_bulk_density_and_displacement_conventions(test_material):
+    """``rho_b_kg_m3`` is the free particles' mass over the cell volume below the lid's face,
+    ``A h`` with the bars' volume inside it (as a ring shear tester weighs its cell and reads
+    the lid height; the bars are not subtracted), and the shear displacement is the base's
+    angle times r_m. σ and τ keep the lid's sign convention (compression and drag > 0)."""
+    cell = RingShearCell.quick()
+    samples = pd.DataFrame({"step": [0, 10], "time_s": [0.0, 1e-5], "lid_fz_n": [100.0, 120.0],
+                            "lid_torque_nm": [2.0, 3.0], "lid_z_m": [0.02, 0.019],
+                            "base_angle_rad": [0.0, 0.05], "kinetic_energy_j": [0.0, 0.0],
+                            "max_overlap_ratio": [0.0, 0.0], "contacts": [0, 0]})
+    model = CellModel(cell, test_material, None, 100, 0.5, 0.006, 1)
+    records = model.records(samples, "synthetic")
+    np.testing.assert_allclose(records.rho_b_kg_m3, 0.5 / (cell.area_m2 * np.array([0.02, 0.019])), rtol=1e-12)
+    np.testing.assert_allclose(records.lid_height_mm, [20.0, 19.0], rtol=1e-12)
+    np.testing.assert_allclose(records.shear_displacement_mm, [0.0, 50.0 * cell.shear_radius_m], rtol=1e-12)
+    np.testing.assert_allclose(records.sigma_kpa, np.array([100.0, 120.0]) / cell.area_m2 / 1e3, rtol=1e-12)
+    np.testing.assert_allclose(records.tau_kpa, np.array([2.0, 3.0]) / (cell.area_m2 * cell.shear_radius_m) / 1e3,
+                               rtol=1e-12)
+    assert (records.stage == "synthetic").all()

@@ -116,3 +116,46 @@ def test_a_kinematic_sphere_contacts_with_its_walls_law(mu_wall):
     assert samples.contacts.min() == 1
     np.testing.assert_allclose(scene.angular_velocities[0], [0.2 / R, 0, 0], rtol=1e-12)
     assert -accel == pytest.approx(mu_wall * G, rel=5e-3)  # the top of the support moves along -y
+
+
+def servo_on_one_sphere(integral_time, floor_speed=0.0, max_speed=0.05, gap=0.0):
+    """A servo lid pressing one sphere (linear contacts, no gravity) onto a floor that moves
+    away at ``floor_speed`` (a bed compacting under the lid at a constant rate)."""
+    law = ContactLaw("linear", kn=1e5, restitution=0.3)
+    floor = plane((0, 0, 0), (0, 0, 1), velocity=(0, 0, -floor_speed), name="floor")
+    lid = plane((0, 0, 2 * R + gap), (0, 0, -1), name="lid",
+                servo=Servo(1.0, 0.01, max_speed, integral_time, 5e-4))
+    return Scene([R], [[0, 0, R]], density=RHO, law=law, walls=[floor, lid], gravity=(0, 0, 0), dt=2e-6)
+
+
+@pytest.mark.parametrize("floor_speed", [0.0, 1e-3])
+def test_servo_proportional_error_and_integral_action(floor_speed):
+    """A proportional servo following a bed that gives way at speed u settles at
+    ``F* - u/gain`` (here 10 % low at u = 1 mm/s); the PI servo's integral takes that error
+    out (to 2e-4 of F* after 30 ms, six integral times), holding ``∫e = u T_i/gain``."""
+    steps = 15000  # 30 ms
+    proportional = servo_on_one_sphere(0.0, floor_speed)
+    p_force = proportional.advance(steps, sample_every=500).lid_fz_n.iloc[-1]
+    assert p_force == pytest.approx(1.0 - floor_speed / 0.01, rel=1e-6)
+    pi = servo_on_one_sphere(5e-3, floor_speed)
+    pi_force = pi.advance(steps, sample_every=500).lid_fz_n.iloc[-1]
+    assert pi_force == pytest.approx(1.0, rel=2e-4)
+    integral = pi.wall_servo[pi.wall_index("lid"), 5]
+    assert integral == pytest.approx(floor_speed * 5e-3 / 0.01, abs=2e-6)
+
+
+def test_servo_integral_is_held_while_the_speed_is_clipped():
+    """Anti-windup: a lid closing a 50 µm gap at its speed limit (2 mm/s; the unclipped
+    speed would be 10 mm/s) does not integrate the error meanwhile. The integral stops at
+    what the first 0.1 ms gathered, while the filtered load fell from its start (the target)
+    below the clipping point: ``∫(1 - e^(-t/T_f)) dt`` up to ``e = 1 - v_max/(gain F*)``."""
+    scene = servo_on_one_sphere(5e-3, max_speed=2e-3, gap=5e-5)
+    lid = scene.wall_index("lid")
+    scene.advance(2500)  # 5 ms
+    held = scene.wall_servo[lid, 5]
+    scene.advance(2500)  # 10 ms: still closing, never touched
+    assert scene.wall_servo[lid, 5] == held
+    assert scene.wall_vel[lid, 2] == pytest.approx(-2e-3, rel=1e-12)
+    t_clip = -5e-4 * math.log(1 - 0.2)  # filtered error reaches v_max/gain = 0.2 N
+    gathered = t_clip - 5e-4 * (1 - math.exp(-t_clip / 5e-4))
+    assert held == pytest.approx(gathered, rel=0.05)  # unheld it would be ~1e-2 by now

@@ -146,6 +146,23 @@ def scaled_material(material: Material, fidelity: Fidelity) -> Material:
     return material.with_stiffness_scale(fidelity.stiffness_scale)
 
 
+def source_revision(package_dir: Path | None = None) -> str:
+    """The git commit the package ran from, ``+local changes`` when its files differ from it,
+    or ``unknown`` outside a git checkout (an installed wheel). Two runs of the same card,
+    seed and fidelity repeat each other bit for bit only on the same engine source: this
+    says which one a run had."""
+    import subprocess
+
+    where = Path(package_dir or Path(shearlab.__file__).parent)
+    try:
+        commit = subprocess.run(["git", "-C", str(where), "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=10, check=True).stdout.strip()
+        changes = subprocess.run(["git", "-C", str(where), "status", "--porcelain", "--", "."],
+                                 capture_output=True, text=True, timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return commit + (" +local changes" if changes else "")
+
 def inertial_number(velocity_m_s: float, sigma_pa: float, diameter_m: float, density: float) -> float:
     """``I = γ̇ d / sqrt(σ/ρp)`` with ``γ̇ = v / (10 d)`` (a shear band ~10 diameters thick)."""
     rate = velocity_m_s / (SHEAR_ZONE_DIAMETERS * diameter_m)
@@ -444,8 +461,9 @@ def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wal
         "steps": int(sum(s.steps for s in stages)),
         "particle_steps": int(sum(s.steps for s in stages) * scene.n),
         "physics": scene.physics,
-        "versions": {"shearlab": shearlab.__version__, "numba": numba.__version__,
-                     "numpy": np.__version__, "python": platform.python_version()},
+        "versions": {"shearlab": shearlab.__version__, "source": source_revision(),
+                     "numba": numba.__version__, "numpy": np.__version__,
+                     "python": platform.python_version()},
         "error_estimate": error_estimate_for(fidelity, material),
         "note": note,
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import subprocess
 import pickle
 
 import numpy as np
@@ -57,6 +58,9 @@ def test_small_locus_stages_and_outputs(finished_run, test_material):
     assert facts["particles"] == TEST_CELL.particle_count(result.material)
     assert facts["mode"].startswith("every shear point sheared from one saved")
     assert facts["steps"] > 0 and all(s["wall_time_s"] > 0 for s in facts["stages"])
+    # the engine source it ran on: this checkout's commit (with or without local changes)
+    head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    assert facts["versions"]["source"].split(" ")[0] == head
     # the card as run, in card units (calibrate runs changed copies of a card)
     assert facts["card_values"] == json.loads(json.dumps(test_material.to_dict()))
     assert Material.from_dict(facts["card_values"]).k_adh == test_material.k_adh
@@ -343,3 +347,11 @@ def test_a_preshear_that_never_becomes_steady_stops_at_its_maximum_displacement(
     moved_mm = (float(model.scene.wall_angle[base]) - angle0) * TEST_CELL.shear_radius_m * 1e3
     assert not result.reached and "no steady state within 1.0 mm" in result.note
     assert moved_mm == pytest.approx(1.0, abs=0.01)
+
+
+def test_source_revision_outside_a_checkout_is_unknown(tmp_path):
+    from shearlab.run import source_revision
+
+    assert source_revision(tmp_path) == "unknown"
+    here = source_revision()
+    assert here == "unknown" or len(here.split(" ")[0]) == 40

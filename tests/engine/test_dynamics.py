@@ -177,23 +177,22 @@ def test_momentum_is_conserved_in_a_cohesive_cluster():
 
 
 
-def power_law_contact_time(k, n, m_eff, speed):
-    """Duration of an elastic impact on ``f = k δ^n`` (n = 1: π sqrt(m*/k); n = 3/2: Hertz's
-    2.868 (m*²/(R* E*² v))^(1/5) with ``k = 4/3 E* sqrt(R*)``)."""
-    if n == 1.0:
-        return math.pi * math.sqrt(m_eff / k)
-    return 2.868 * (m_eff**2 * (4 / (3 * k)) ** 2 / speed) ** 0.2
+def impact_step(k, n, m_eff, speed):
+    """A step resolving an impact on ``f = k δ^n`` at ``speed``: the time to cross the peak
+    overlap ``((n+1) m* v²/(2k))^(1/(n+1))`` at the impact speed, over 150 (the contact lasts
+    about 3 of those: π for n = 1, 3.2 for n = 3/2)."""
+    return ((n + 1) * m_eff * speed**2 / (2 * k)) ** (1 / (n + 1)) / speed / 150
 
 
-@pytest.mark.parametrize("n", [1.0, 1.5])
+@pytest.mark.parametrize("n", [1.0, 1.5, 2.0])
 @pytest.mark.parametrize("speed", [0.1, 2.0])
 def test_mepa_without_plasticity_restitution_is_the_set_value(n, speed):
     """MEPA with k1 = k2 and no adhesion is the elastic power law ``k δ^n``; with choice 7's
-    dashpot (k_b = k1 = k2) the Tsuji form gives the set e at any speed (REFERENCES §1.7)."""
-    e, k = 0.6, {1.0: 1e6, 1.5: 1e8}[n]
+    dashpot (k_b = k1 = k2) the damping factor ``α(e, n)`` gives the set e at any speed for
+    any n (REFERENCES §1.7; n = 2 is neither the linear nor the Hertz case)."""
+    e, k = 0.6, {1.0: 1e6, 1.5: 1e8, 2.0: 1e10}[n]
     law = ContactLaw("mepa", k1=k, k2=k, n=n, restitution=e)
-    dt = power_law_contact_time(k, n, MASS / 2, speed) / 400
-    measured, _ = binary_impact(law, speed, dt=dt)
+    measured, _ = binary_impact(law, speed, dt=impact_step(k, n, MASS / 2, speed))
     assert measured == pytest.approx(e, rel=3e-3)
 
 
@@ -230,7 +229,7 @@ def test_mepa_history_is_cleared_when_the_contact_ends(against):
     lam = 0.8
     e_hysteresis = math.sqrt(5 * (1 - lam ** ((n + 1) / n) - (n + 1) * lam * (1 - lam ** (1 / n))))
     m_eff = MASS / 2 if against == "sphere" else MASS
-    dt = power_law_contact_time(k2 / 5, n, m_eff, speed) / 400
+    dt = impact_step(k2 / 5, n, m_eff, speed) / 2
     if against == "sphere":
         scene = Scene([R, R], [[-R - 1e-9, 0, 0], [R + 1e-9, 0, 0]], vel=[[speed / 2, 0, 0], [-speed / 2, 0, 0]],
                       density=RHO, law=law, gravity=(0, 0, 0), dt=dt, impact_speed=speed)

@@ -417,3 +417,23 @@ def test_rolling_spring_dashpot_oscillates_and_decays_as_ai_type_c():
     extremes = [np.abs(spins[a:b]).max() for a, b in zip(crossings[:-1], crossings[1:])]
     ratios = np.array(extremes[1:]) / np.array(extremes[:-1])
     np.testing.assert_allclose(ratios, math.exp(-math.pi * eta / math.sqrt(1 - eta**2)), rtol=5e-3)
+
+
+def test_hertz_moduli_against_a_wall_of_another_material():
+    """``1/E* = (1-ν1²)/E1 + (1-ν2²)/E2`` and ``1/G* = 2(2-ν1)(1+ν1)/E1 + 2(2-ν2)(1+ν2)/E2``
+    (LIGGGHTS/EDEM) for ore (119 GPa, 0.34) on steel (200 GPa, 0.3), and the traced force
+    ``4/3 E* sqrt(R*) δ^1.5`` with them."""
+    e1, nu1, e2, nu2 = 119e9, 0.34, 200e9, 0.3
+    law = ContactLaw("hertz", youngs_modulus=e1, poisson_ratio=nu1, wall_youngs_modulus=e2, wall_poisson_ratio=nu2)
+    e_star = 1 / ((1 - nu1**2) / e1 + (1 - nu2**2) / e2)
+    g_star = 1 / (2 * (2 - nu1) * (1 + nu1) / e1 + 2 * (2 - nu2) * (1 + nu2) / e2)
+    assert law.effective_moduli() == pytest.approx((e_star, g_star), rel=1e-12)
+    path = np.linspace(1e-7, 4e-6, 20)
+    df = trace_contact(law, overlaps=path, r_eff=3e-3)
+    np.testing.assert_allclose(df.fn.values, 4 / 3 * e_star * math.sqrt(3e-3) * path**1.5, rtol=1e-12)
+    # limits: a rigid wall leaves the particle's plane-strain modulus E/(1-ν²), the same
+    # material half of it (Johnson, Contact Mechanics, eq. 4.22)
+    rigid = law.with_(wall_youngs_modulus=1e30).effective_moduli()[0]
+    assert rigid == pytest.approx(e1 / (1 - nu1**2), rel=1e-12)
+    same = law.with_(wall_youngs_modulus=None, wall_poisson_ratio=None).effective_moduli()[0]
+    assert same == pytest.approx(e1 / (2 * (1 - nu1**2)), rel=1e-12)

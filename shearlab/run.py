@@ -164,7 +164,10 @@ def source_revision(package_dir: Path | None = None) -> str:
     return commit + (" +local changes" if changes else "")
 
 def inertial_number(velocity_m_s: float, sigma_pa: float, diameter_m: float, density: float) -> float:
-    """``I = γ̇ d / sqrt(σ/ρp)`` with ``γ̇ = v / (10 d)`` (a shear band ~10 diameters thick)."""
+    """``I = γ̇ d / sqrt(σ/ρp)`` with ``γ̇ = v / (10 d)``: the shear rate of a band about ten
+    diameters thick (annular shear zones are a few to about ten diameters wide, GDR MiDi,
+    Eur. Phys. J. E 14:341, 2004; an assumption, not measured per run). I below 1e-3 is
+    quasi-static there."""
     rate = velocity_m_s / (SHEAR_ZONE_DIAMETERS * diameter_m)
     return rate * diameter_m / math.sqrt(sigma_pa / density)
 

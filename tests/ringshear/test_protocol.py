@@ -355,3 +355,13 @@ def test_source_revision_outside_a_checkout_is_unknown(tmp_path):
     assert source_revision(tmp_path) == "unknown"
     here = source_revision()
     assert here == "unknown" or len(here.split(" ")[0]) == 40
+
+
+def test_inertial_number_of_a_ten_diameter_shear_band():
+    """I = (v/10d) d / sqrt(σ/ρp) = v / (10 sqrt(σ/ρp)): independent of d. The quick cell's
+    20 mm/s at 38.7 kPa on ore of 2481 kg/m³ is I ≈ 5e-4, quasi-static."""
+    from shearlab.run import inertial_number
+
+    for d in (1e-3, 6.35e-3):
+        assert inertial_number(0.02, 38.7e3, d, 2481.3) == pytest.approx(0.02 / (10 * (38.7e3 / 2481.3) ** 0.5), rel=1e-12)
+    assert 4e-4 < inertial_number(0.02, 38.7e3, 6.35e-3, 2481.3) < 6e-4

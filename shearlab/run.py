@@ -163,6 +163,7 @@ def source_revision(package_dir: Path | None = None) -> str:
         return "unknown"
     return commit + (" +local changes" if changes else "")
 
+
 def inertial_number(velocity_m_s: float, sigma_pa: float, diameter_m: float, density: float) -> float:
     """``I = γ̇ d / sqrt(σ/ρp)`` with ``γ̇ = v / (10 d)``: the shear rate of a band about ten
     diameters thick (annular shear zones are a few to about ten diameters wide, GDR MiDi,

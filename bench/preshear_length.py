@@ -88,9 +88,9 @@ def main() -> None:
     rows = []
     for s in seeds:
         b, t = base[s], trial[s]
+        fill_differs, parted_in = where_parted(b["folder"], t["folder"])
         row = {"seed": s, "stop_mm": round(b["stop_mm"], 1), "trial_stop_mm": round(t["stop_mm"], 1),
-               "trial_steady": t["steady"], "fill_differs": f"{where_parted(b['folder'], t['folder'])[0]:.0e}",
-               "parted_in": where_parted(b["folder"], t["folder"])[1],
+               "trial_steady": t["steady"], "fill_differs": f"{fill_differs:.0e}", "parted_in": parted_in,
                "above": f"{b['above']:d}->{t['above']:d}"}
         for name in OUTPUTS:
             row[name] = f"{b[name]:.2f}->{t[name]:.2f}"

@@ -228,6 +228,10 @@ def _rotate_into_plane(x, y, z, nx, ny, nz):
 
     The normal turns by a tiny angle per step, so the length lost by the projection,
     ``1 - sqrt(1 - dn²/x²)``, is restored to second order by ``1 + dn²/(2 x²)`` (no sqrt).
+    As in LIGGGHTS ``tangential_model_history.h``, the history is projected, not turned
+    rigidly with the contact: its part along the axis the normal turns about gains on the
+    rest by a factor 1/cos(dθ) a step, a drift of θ dθ / 2 in a turn θ that vanishes with
+    the step (tests/engine/test_laws.py).
     """
     x2 = x * x + y * y + z * z
     if x2 > 0.0:

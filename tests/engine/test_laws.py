@@ -212,6 +212,53 @@ def test_tangential_spring_stick_slip_linear():
     np.testing.assert_allclose(df.fn.values, kn * delta)
 
 
+def _turn_the_normal(history, angle_step, steps):
+    """A stuck spring (no relative motion, ``v_t = 0``) while the contact normal turns about z
+    by ``angle_step`` a step, as two spheres rolling round each other do."""
+    from shearlab.engine.laws import MU_S, N_SLOTS, tangential_force
+
+    p = np.zeros(N_SLOTS)
+    p[MU_S] = 1e9  # never slips: only the rotation of the history acts
+    sx, sy, sz = history
+    for k in range(1, steps + 1):
+        nx, ny = math.cos(k * angle_step), math.sin(k * angle_step)
+        *_, sx, sy, sz = tangential_force(p, 1.0, 1.0, 0.0, nx, ny, 0.0, 0.0, 0.0, 0.0, 1e-7, sx, sy, sz)
+    return np.array([sx, sy, sz]), np.array([nx, ny, 0.0])
+
+
+def test_a_stuck_spring_turns_with_its_contact_plane_and_keeps_its_length():
+    """The history is projected into the new tangent plane and rescaled to its old length
+    (as LIGGGHTS ``tangential_model_history.h``). A spring in the plane the normal turns in
+    follows the normal exactly: after a quarter turn in 1571 steps ξ = |ξ| e_θ, still normal
+    to n, its length kept to the rescale's remainder: each step multiplies it by
+    cos dθ (1 + sin²dθ / 2) = 1 - 3 dθ⁴/8 + …, 5.9e-10 in all here (without the rescale,
+    cos(dθ)^N: 7.9e-4)."""
+    d_theta, steps = 1e-3, 1571
+    xi, n = _turn_the_normal((0.0, 2e-6, 0.0), d_theta, steps)
+    theta = steps * d_theta
+    length = np.linalg.norm(xi)
+    np.testing.assert_allclose(xi / length, [-math.sin(theta), math.cos(theta), 0.0], rtol=0, atol=1e-12)
+    assert abs(xi @ n) < 1e-18
+    per_step = math.cos(d_theta) * (1.0 + 0.5 * math.sin(d_theta) ** 2)
+    assert length / 2e-6 - 1.0 == pytest.approx(per_step ** steps - 1.0, rel=1e-3)
+
+
+@pytest.mark.parametrize("d_theta", [1e-3, 1e-4])
+def test_a_stuck_springs_axial_part_drifts_at_first_order_in_the_turn_per_step(d_theta):
+    """The projection does not turn the history rigidly: the part along the turning axis is
+    never projected away, so the in-plane part's share shrinks each step by cos(dθ) before the
+    rescale. In closed form tan ψ_N = tan ψ_0 cos(dθ)^N (ψ from the axis), a drift of
+    θ dθ / 2 in log tan ψ after a turn θ; it vanishes as dθ → 0 (1e-4 rad a step is a sphere
+    rolling a radius in 10⁴ steps). A rigid turn would keep ψ."""
+    theta = math.pi / 2
+    steps = round(theta / d_theta)
+    xi, n = _turn_the_normal((0.0, 3e-6, 4e-6), d_theta, steps)   # tan ψ_0 = 3/4, |ξ| = 5 µm
+    in_plane = math.hypot(xi[0], xi[1])
+    assert in_plane / xi[2] == pytest.approx(0.75 * math.cos(d_theta) ** steps, rel=1e-8)
+    assert np.linalg.norm(xi) == pytest.approx(5e-6, rel=1e-8) and abs(xi @ n) < 1e-17
+    assert math.log(0.75 * xi[2] / in_plane) == pytest.approx(theta * d_theta / 2, rel=1e-3)
+
+
 def test_coulomb_limit_under_tension_uses_adhesive_load():
     """Choice 5: the cap is μ_s max(0, f_hys + k_adh δ^n), so a contact in tension still has
     friction until the pull-off point, where N = 0."""

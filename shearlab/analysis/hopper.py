@@ -133,7 +133,8 @@ def critical_point(flow: FlowFunction, ff: float, model: str = "linear") -> tupl
 
     Status ``ok``; ``no_arching`` (the flow function stays below the ff line: any outlet
     discharges, σc,crit = 0); ``always_arching`` (it never falls below: no outlet size is
-    enough, values inf); ``unsupported`` (a power law with exponent ≥ 1 that does not cross).
+    enough, values inf); ``unsupported`` (a power law with exponent ≥ 1: σc/σ1 does not fall
+    as σ1 grows, so no outlet is the smallest that discharges; values NaN).
     """
     inverse = 1.0 / ff
     if model == "linear":

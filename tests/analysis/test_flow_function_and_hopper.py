@@ -130,6 +130,52 @@ def test_critical_point_statuses():
     assert critical_point(no_cohesion, 1.5)[:3] == (0.0, 0.0, "no_arching")
 
 
+def test_a_power_law_at_least_linear_has_no_critical_point_and_the_design_says_so():
+    """σc = k σ1^m with m ≥ 1: σc/σ1 does not fall as σ1 grows, so there is no smallest
+    outlet that discharges (Jenike's construction needs the flow function to fall below the
+    ff line at high σ1). Status ``unsupported``, a flag naming the fix, no outlet."""
+    from shearlab.analysis import design_hopper
+
+    s1 = np.array([4.0, 8.0, 16.0])
+    for exponent in (1.0, 1.2):
+        flow = flow_function_from_points(s1, 0.3 * s1**exponent, phi_e_deg=[50.0, 48.0, 46.0],
+                                         rho_b_kg_m3=[1500.0, 1550.0, 1600.0])
+        assert flow.power_law.exponent == pytest.approx(exponent, rel=1e-12)
+        sigma_1, sigma_c, status = critical_point(flow, 1.4, "power_law")
+        assert status == "unsupported" and math.isnan(sigma_1) and math.isnan(sigma_c)
+        design = design_hopper(flow, 20.0, flow_function_model="power_law")
+        for g in (design.conical, design.plane):
+            assert g.status == "unsupported" and math.isnan(g.outlet_m) and g.rho_b_crit_kg_m3 is None
+            assert "critical_point_unsupported" in {f.code for f in g.flags}
+        # the same points through the linear model: σc = 0.3 σ1 + 0 (m = 1) has no cohesion
+        if exponent == 1.0:
+            assert design_hopper(flow, 20.0).conical.status == "no_arching"
+
+
+def test_the_bulk_density_at_the_critical_point_without_a_compaction_fit():
+    """ρb(σ1,crit): the compaction fit where two loci at different σ1 have a density; else the
+    mean of the measured ones (one locus, or all at one σ1); else none, and the outlet is not
+    computed (flag ``no_bulk_density``)."""
+    from shearlab.analysis import design_hopper
+
+    s1, sc, phi_e = [4.0, 16.0], [1.6, 4.0], [50.0, 46.0]  # σc = 0.2 σ1 + 0.8
+    fitted = flow_function_from_points(s1, sc, phi_e_deg=phi_e, rho_b_kg_m3=[1500.0, 1600.0])
+    assert fitted.rho_b_at(8.0) == pytest.approx(1500.0 * 2.0 ** (math.log(1600 / 1500) / math.log(4.0)), rel=1e-12)
+    one = flow_function_from_points(s1, sc, phi_e_deg=phi_e, rho_b_kg_m3=[None, 1600.0])
+    assert one.compaction is None and one.rho_b_at(8.0) == 1600.0 and one.rho_b_at(1e3) == 1600.0
+    same_stress = flow_function_from_points([8.0, 8.0], [2.0, 2.2], rho_b_kg_m3=[1500.0, 1600.0])
+    assert same_stress.compaction is None and same_stress.rho_b_at(3.0) == pytest.approx(1550.0)
+    design = design_hopper(one, 20.0)
+    assert design.conical.rho_b_crit_kg_m3 == 1600.0
+    assert design.conical.outlet_m == pytest.approx(
+        minimum_outlet_m(design.conical.sigma_c_crit_kpa, 1600.0, design.conical.half_angle_deg), rel=1e-12)
+    none = flow_function_from_points(s1, sc, phi_e_deg=phi_e)
+    assert none.rho_b_at(8.0) is None
+    blind = design_hopper(none, 20.0).conical
+    assert blind.status == "ok" and blind.sigma_c_crit_kpa > 0 and math.isnan(blind.outlet_m)
+    assert "no_bulk_density" in {f.code for f in blind.flags}
+
+
 def test_design_end_to_end_is_self_consistent():
     result = evaluate_test(DATA / "lab_three_loci.csv")
     design = result.design

@@ -120,6 +120,18 @@ def test_flow_factor_in_the_range_of_jenikes_charts():
             assert 1.05 < flow_factor(phi_e, phi_x, theta, "conical") < 2.0
 
 
+def test_conical_limit_and_flow_factor_against_a_published_chart_reading():
+    """Rhodes, *Introduction to Particle Technology* (2nd ed.), hopper design worked example
+    (public slides "Hopper Design Worked Example", scribd 556213411): Jenike's conical chart
+    for δ = 30°, φw = 19° gives the mass-flow limit 30.5° and, at 27.5° (3° margin), ff = 1.8.
+    The approximations (J1) and (J3) give 30.19° and 1.954 (measured): the limit within the
+    chart's reading, ff 8.6 % high (on the safe side: a larger outlet)."""
+    limit = mass_flow_half_angle_deg(30.0, 19.0, "conical")
+    assert limit == pytest.approx(30.5, abs=0.5)
+    assert flow_factor(30.0, 19.0, 27.5, "conical") == pytest.approx(1.8, abs=0.2)
+    assert flow_factor(30.0, 19.0, 27.5, "conical") > 1.8
+
+
 def test_critical_point_statuses():
     flow = flow_function_from_points([4.0, 16.0], [1.6, 4.0])  # σc = 0.2 σ1 + 0.8
     sigma_1, sigma_c, status = critical_point(flow, 1.5)

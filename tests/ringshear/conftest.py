@@ -104,9 +104,37 @@ def finished_run(test_material, tmp_path_factory):
     """One small saved-preshear locus run to the end with outputs (shared by many tests and
     by the pytest workers; tests read its folder, they do not write in it)."""
     def run(out: Path):
-        return small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3), out
+        from shearlab.run import CHECKPOINT
+
+        def keep_the_consolidated_checkpoint(label, fraction, status):
+            # the checkpoint written at the end of the consolidation, kept for the tests of
+            # a kill inside the preshear (they need no fill of their own)
+            kept = consolidated_checkpoint(out)
+            if label == "preshear-0" and not kept.exists():
+                shutil.copyfile(out / CHECKPOINT, kept)
+
+        return small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3,
+                                progress=keep_the_consolidated_checkpoint), out
 
     return computed_once(tmp_path_factory, "finished-run", run)
+
+
+def consolidated_checkpoint(run_dir: Path) -> Path:
+    """Where the finished run keeps its checkpoint from the end of its consolidation."""
+    return run_dir.with_name(run_dir.name + "-consolidated.pkl")
+
+
+def checkpoint_through_consolidation(run_dir: Path, new_dir: Path) -> Path:
+    """``new_dir`` holding the finished run's checkpoint from the end of its consolidation:
+    resuming it runs the preshear and the points, as the uninterrupted run did."""
+    from shearlab.run import CHECKPOINT
+
+    with open(consolidated_checkpoint(run_dir), "rb") as handle:
+        state = pickle.load(handle)
+    assert [r.label for r in state["results"]] == ["fill", "consolidate"] and not state.get("partial")
+    new_dir.mkdir(parents=True)
+    shutil.copyfile(consolidated_checkpoint(run_dir), new_dir / CHECKPOINT)
+    return new_dir
 
 
 def checkpoint_through_preshear(run_dir: Path, new_dir: Path) -> Path:

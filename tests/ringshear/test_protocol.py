@@ -17,7 +17,15 @@ from shearlab.material import Material
 from shearlab.protocol import YieldLocusTest, load_protocol
 from shearlab.run import CHECKPOINT
 
-from .conftest import FAST_STAGES, ROOT, TEST_CELL, TEST_FIDELITY, checkpoint_through_preshear, small_test
+from .conftest import (
+    FAST_STAGES,
+    ROOT,
+    TEST_CELL,
+    TEST_FIDELITY,
+    checkpoint_through_consolidation,
+    checkpoint_through_preshear,
+    small_test,
+)
 
 
 def test_astm_plan_represhears_before_every_point():
@@ -79,12 +87,13 @@ def test_small_locus_stages_and_outputs(finished_run, test_material):
 
 def test_killed_and_resumed_run_repeats_the_uninterrupted_one(test_material, finished_run, tmp_path):
     """Killed inside the preshear (as a kill would, after a checkpoint in that stage), resumed
-    from the checkpoint: the stage continues from its last chunk and gives the same points."""
+    from the checkpoint: the stage continues from its last chunk and gives the same points.
+    (The run starts from the finished run's checkpoint at the end of its consolidation.)"""
     from shearlab.run import run_test
 
-    reference, _ = finished_run
+    reference, reference_out = finished_run
     test = small_test()
-    out = tmp_path / "interrupted"
+    out = checkpoint_through_consolidation(reference_out, tmp_path / "interrupted")
     seen = []
 
     def killed_in_preshear(label, fraction, status):
@@ -95,7 +104,7 @@ def test_killed_and_resumed_run_repeats_the_uninterrupted_one(test_material, fin
 
     with pytest.raises(KeyboardInterrupt):
         run_test(test, test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
-                 progress=killed_in_preshear, checkpoint_every_s=0.0)
+                 resume=True, progress=killed_in_preshear, checkpoint_every_s=0.0)
     with open(out / CHECKPOINT, "rb") as handle:
         state = pickle.load(handle)
     assert [r.label for r in state["results"]] == ["fill", "consolidate"]
@@ -114,11 +123,12 @@ def test_a_point_killed_inside_its_shear_resumes_from_its_checkpoint(test_materi
     """The points of a saved-preshear run on one process show their progress and are
     checkpointed inside their stages: killed in the second point's shear, the checkpoint holds
     the first point, the second's finished unload and its shear's loop; resumed, the run gives
-    the uninterrupted one's points (a kill used to lose the whole running point)."""
+    the uninterrupted one's points (a kill used to lose the whole running point). (The run
+    starts from the finished run's saved preshear.)"""
     from shearlab.run import run_test
 
-    reference, _ = finished_run
-    out = tmp_path / "killed-in-a-point"
+    reference, reference_out = finished_run
+    out = checkpoint_through_preshear(reference_out, tmp_path / "killed-in-a-point")
     seen = []
 
     def killed_in_shear_2(label, fraction, status):
@@ -128,7 +138,7 @@ def test_a_point_killed_inside_its_shear_resumes_from_its_checkpoint(test_materi
 
     with pytest.raises(KeyboardInterrupt):
         run_test(small_test(), test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
-                 progress=killed_in_shear_2, checkpoint_every_s=0.0)
+                 resume=True, progress=killed_in_shear_2, checkpoint_every_s=0.0)
     assert {"unload-1", "shear-1", "unload-2"} <= set(seen)  # progress from inside the points
     with open(out / CHECKPOINT, "rb") as handle:
         state = pickle.load(handle)

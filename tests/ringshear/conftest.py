@@ -113,6 +113,7 @@ def finished_run(test_material, tmp_path_factory):
             if label == "preshear-0" and not kept.exists():
                 shutil.copyfile(out / CHECKPOINT, kept)
 
+        consolidated_checkpoint(out).unlink(missing_ok=True)  # left by a worker that failed
         return small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3,
                                 progress=keep_the_consolidated_checkpoint), out
 

@@ -3,7 +3,8 @@
 # copper-ore spheres, so about half a standard run's time. It sits between the 1/5 sector
 # (standard-sector) and the whole ring, to measure whether a sector's difference from the
 # whole ring shrinks as the sector widens (reports/study/copper-ore-8mc-pl-0.001-sector: two
-# seeds, 5378 s each; σ1 as the whole cell's, φlin 1.7° steeper; not shown equivalent yet).
+# seeds, 5378 s each, against three whole-cell seeds: τc +1 ± 3 %, σc +7 ± 3 %, φlin +2.7 ±
+# 1.1° steeper, φe +1.7 ± 1.4°; not shown equivalent).
 name: standard-half
 description: standard cell as a 1/2 sector (180°, periodic in the angle), card stiffness, 20 mm/s
 cell:

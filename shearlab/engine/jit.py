@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import types as pytypes
 from pathlib import Path
 
 import numba
@@ -64,6 +65,29 @@ def kernel(*args, parallel: bool = False, inline: str = "never"):
     if args and callable(args[0]):
         return njit(**options)(args[0])
     return njit(**options)
+
+
+def serial_twin(dispatcher, suffix: str = "_one_thread"):
+    """``dispatcher``'s function compiled again without ``parallel``: its ``prange`` loops run
+    as plain loops, for scenes on one thread.
+
+    On one thread the parallel region only costs: Numba's parfor passes and the gufunc they
+    make roughly double the compile time of every specialisation (measured: a second and a
+    third ``advance_kernel`` variant 23 s and 29 s parallel, 13 s and 15 s serial), and each
+    step enters and leaves the threading layer. The twin is the same source, so it computes
+    the same steps; what differs from the parallel kernel on one thread is round-off.
+
+    The twin is a copy of the function under its own name: Numba's cache keys a compiled
+    version by the function's name and bytecode, not by its ``parallel`` flag, so under the
+    same name the two would overwrite each other's cache entries.
+    """
+    original = dispatcher.py_func
+    twin = pytypes.FunctionType(original.__code__, original.__globals__, original.__name__ + suffix,
+                                original.__defaults__, original.__closure__)
+    twin.__qualname__ = original.__qualname__ + suffix
+    twin.__module__ = original.__module__
+    twin.__doc__ = original.__doc__
+    return kernel(twin, inline=dispatcher.targetoptions.get("inline", "never"))
 
 
 @intrinsic

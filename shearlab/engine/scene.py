@@ -52,6 +52,7 @@ from shearlab.engine.step import (
     WINDOW_REACH,
     WINDOW_ROW0,
     advance_kernel,
+    advance_kernel_one_thread,
     chunk_counter_size,
     triangle_distances,
 )
@@ -872,12 +873,13 @@ class Scene:
         # on what this process has; only round-off differs
         self.threads = min(self.threads, numba.config.NUMBA_NUM_THREADS)
         numba.set_num_threads(self.threads)
+        kernel = advance_kernel if self.threads > 1 else advance_kernel_one_thread
         try:
             done = 0
             while done < n_steps:
                 if getattr(self, "chunk_window", None) is None or self.chunk_bounds.size - 1 != self._chunk_count():
                     self._rebuild()  # a scene saved before the chunk windows, or its thread count changed
-                steps, status, value = advance_kernel(
+                steps, status, value = kernel(
                     self.pos, self.vel, self.omega, self.force, self.torque, self.radius,
                     self.inv_mass, self.inv_inertia, self.inv_rolling, self.row_of,
                     self.kin_group, self.body_ref, self.pos_ref,

@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import prange
 
-from shearlab.engine.jit import fetch_add, kernel
+from shearlab.engine.jit import fetch_add, kernel, serial_twin
 
 from shearlab.engine.laws import (contact_energy, contact_response, contact_response_inline, load_history,
                                   param_tuple, store_history)
@@ -813,3 +813,7 @@ def advance_kernel(
         if max_disp_sq > half_skin_sq:
             return step + 1, REBUILD, 0.0
     return n_steps, DONE, 0.0
+
+
+# a scene on one thread runs this: the same steps without the parallel region (jit.serial_twin)
+advance_kernel_one_thread = serial_twin(advance_kernel)

@@ -1,4 +1,7 @@
-"""Race-free parallel force loop: 1 and 2 threads agree to round-off; runs repeat exactly."""
+"""Race-free parallel force loop: 1 and 2 threads agree to round-off; runs repeat exactly.
+
+A scene on one thread runs the serial twin of the kernel (``jit.serial_twin``), one on two
+the parallel kernel: comparing them is comparing the two compiled versions as well."""
 
 from __future__ import annotations
 
@@ -25,11 +28,30 @@ def dense_bed(threads):
                  walls=[plane((0, 0, 0), (0, 0, 1), name="floor")], threads=threads, dt=2e-8)
 
 
-def test_one_and_two_threads_give_the_same_forces():
+def test_one_and_two_threads_give_the_same_forces(monkeypatch):
+    import shearlab.engine.scene as scene_module
+    from shearlab.engine.step import advance_kernel, advance_kernel_one_thread
+
+    calls = []
+
+    def spy(name, kernel):
+        def counted(*args):
+            calls.append(name)
+            return kernel(*args)
+        return counted
+
+    monkeypatch.setattr(scene_module, "advance_kernel", spy("parallel", advance_kernel))
+    monkeypatch.setattr(scene_module, "advance_kernel_one_thread", spy("serial", advance_kernel_one_thread))
+    assert not advance_kernel_one_thread.targetoptions["parallel"] and advance_kernel.targetoptions["parallel"]
+    # its own name: Numba's cache keys on the name and bytecode, not on the parallel flag
+    assert advance_kernel_one_thread.py_func.__qualname__ != advance_kernel.py_func.__qualname__
     one, two = dense_bed(1), dense_bed(2)
     assert one.threads == 1 and two.threads == 2
-    for scene in (one, two):
-        scene.advance(3000)
+    one.advance(3000)
+    assert set(calls) == {"serial"}
+    calls.clear()
+    two.advance(3000)
+    assert set(calls) == {"parallel"}
     assert one.contact_count() > 300
     f1, f2 = one.forces, two.forces
     scale = np.abs(f1).max()

@@ -309,11 +309,11 @@ def _calibration_run(payload) -> dict:
     its outputs, locus flags and times. Resumes the folder's checkpoint where one exists."""
     from shearlab.run import CHECKPOINT, run_test
 
-    test, material, fidelity, folder, seed, jobs, threads = payload
+    test, material, fidelity, folder, seed, jobs, threads, report = payload
     folder = Path(folder)
     t0 = time.perf_counter()
     result = run_test(test, material, fidelity=fidelity, out=folder, seed=seed, jobs=jobs,
-                      resume=(folder / CHECKPOINT).exists(), threads=threads)
+                      resume=(folder / CHECKPOINT).exists(), threads=threads, report=report)
     locus = result.locus
     return {"outputs": None if locus is None else {n: float(getattr(locus, n)) for n in OUTPUTS},
             "flags": "" if locus is None else ";".join(f.code for f in getattr(locus, "flags", ())),
@@ -341,11 +341,12 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
               fidelity: Fidelity, *, out: str | Path, angle_deg: float = 1.0, relative: float = 0.10,
               max_evaluations: int = 10, replicas: int = 2, seed: int = 1, jobs: int = 1,
               search_replicas: int = 1, slope_probe: bool = True, final_from: str = "line",
-              parallel_runs: int = 1, scheduler=None, progress=None) -> CalibrationResult:
+              parallel_runs: int = 1, scheduler=None, progress=None, run_reports: bool = True) -> CalibrationResult:
     """Search ``parameters`` until the test's locus reproduces ``target`` (module docstring).
     ``jobs``: processes for the shear points of each run; ``parallel_runs``: runs of one
     point (its seeds, the final point's replicas) at once, each on its own process with one
-    engine thread; ``scheduler``: those runs go to a Dask cluster instead."""
+    engine thread; ``scheduler``: those runs go to a Dask cluster instead; ``run_reports``
+    False: each run's folder gets its data files but no ``report.pdf`` (6-13 s a run)."""
 
     if not isinstance(test, YieldLocusTest):
         raise InputError(f"{getattr(test, 'source', 'protocol')}: a flow-function protocol: allowed a yield-locus "
@@ -403,7 +404,7 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
                 continue
             folder, index = run_folder(key, run_seed)
             name = str(folder.relative_to(out))
-            payloads[name] = (test, trial, fidelity, str(folder), run_seed, jobs, threads)
+            payloads[name] = (test, trial, fidelity, str(folder), run_seed, jobs, threads, run_reports)
             pending[name] = (key, index, run_seed, role)
         announced = set()
         for name, done in run_tasks(_calibration_run, payloads, jobs=parallel_runs, scheduler=scheduler):

@@ -41,6 +41,8 @@ def calibrate_command(
                                               "once, each a process with one engine thread"),
     scheduler: str = typer.Option(None, help="Dask scheduler address (tcp://host:8786) for those runs"),
     out: Path = typer.Option(None, help="output folder (default runs/calibrate-<card>)"),
+    run_reports: bool = typer.Option(True, help="write each run's report.pdf and figures (6-13 s a run; "
+                                                "the data files are written either way)"),
 ) -> None:
     """Search card parameters until the simulated yield locus matches a target; write the
     calibrated card, every evaluation and a comparison report."""
@@ -81,7 +83,7 @@ def calibrate_command(
                            relative=tolerance_rel, max_evaluations=max_evaluations, replicas=replicas,
                            seed=seed, jobs=jobs, search_replicas=search_replicas, slope_probe=slope_probe,
                            final_from=final, parallel_runs=parallel_runs, scheduler=scheduler,
-                           progress=progress)
+                           progress=progress, run_reports=run_reports)
     except InputError as error:
         _fail(str(error))
     except SimulationError as error:

@@ -459,15 +459,16 @@ class YieldLocusTest:
 
     def run(self, material, cell=None, fidelity: Fidelity | str = "quick", *, out: str | Path | None = None,
             seed: int = 1, jobs: int = 1, resume: bool = False, progress: Progress | None = None,
-            scheduler=None):
+            scheduler=None, report: bool = True):
         """Run the test; returns a :class:`shearlab.run.Result` (``.locus``, ``.records``,
-        ``.report(path)``). With ``out`` every stage is checkpointed there. In saved-preshear
-        mode the shear points run on ``jobs`` local processes or on the Dask cluster at
-        ``scheduler``; in ASTM mode they depend on each other and run in order."""
+        ``.report(path)``). With ``out`` every stage is checkpointed there, and the report
+        written (``report`` False: the data files only). In saved-preshear mode the shear
+        points run on ``jobs`` local processes or on the Dask cluster at ``scheduler``; in
+        ASTM mode they depend on each other and run in order."""
         from shearlab.run import run_test
 
         return run_test(self, material, cell=cell, fidelity=fidelity, out=out, seed=seed, jobs=jobs,
-                        resume=resume, progress=progress, scheduler=scheduler)
+                        resume=resume, progress=progress, scheduler=scheduler, report=report)
 
 
 @dataclass(frozen=True)

@@ -119,13 +119,15 @@ class Result:
             facts["reference (card)"] = ", ".join(f"{k} {v}" for k, v in ref.items() if k != "source")
         return facts
 
-    def report(self, path: str | Path) -> Path:
-        """Write the report folder (PDF, CSV, figures); returns the PDF's path."""
+    def report(self, path: str | Path, pages: bool = True) -> Path:
+        """Write the report folder (PDF, CSV, figures; ``pages`` False: the CSV and JSON tables
+        only); returns the PDF's path."""
         from shearlab.report import write_report
 
         path = Path(path)
         write_report(path, self.evaluation, records=self.records, run_facts=self.report_facts(),
-                     material_name=self.material.name, data_source=f"shearlab DEM ({self.fidelity.name} fidelity)")
+                     material_name=self.material.name, data_source=f"shearlab DEM ({self.fidelity.name} fidelity)",
+                     pages=pages)
         return path / "report.pdf"
 
 
@@ -284,10 +286,14 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
              fidelity: Fidelity | str = "quick", out: str | Path | None = None, seed: int = 1,
              jobs: int = 1, resume: bool = False, progress: Progress | None = None,
              scheduler=None, threads: int | None = None,
-             checkpoint_every_s: float = CHECKPOINT_EVERY_S) -> Result:
+             checkpoint_every_s: float = CHECKPOINT_EVERY_S, report: bool = True) -> Result:
     """Run ``test`` on ``material``; see the module docstring. ``scheduler`` (a Dask address
     or ``distributed.Client``) sends the independent shear points to a Dask cluster.
     ``threads`` overrides the fidelity's engine threads (a run beside others uses one).
+    ``report`` False: ``out`` gets the run's data files (run.json, records, points and the
+    report's tables: flow_properties.csv, shear_points.csv, evaluation.json) but not
+    ``report.pdf`` and its figures, 6-13 s a run (batches of many runs;
+    ``result.report(path)`` writes them later).
     A stage running in this process is also checkpointed inside, at most every
     ``checkpoint_every_s`` of wall time, so a kill loses no more than that."""
     progress = progress or _no_progress
@@ -357,7 +363,8 @@ def run_test(test: YieldLocusTest, material: Material, *, cell: RingShearCell | 
         _save(out, state)
     if pending_points:
         _run_points(state, pending_points, fidelity, jobs, out, progress, scheduler, save_partial)
-    return _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, _elapsed(state), out)
+    return _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, _elapsed(state), out,
+                   report)
 
 
 def _run_points(state, pending, fidelity, jobs, out, progress, scheduler=None, save_partial=None) -> None:
@@ -429,7 +436,7 @@ def _run_point_here(state, key, group, fidelity, out, progress, save_partial) ->
     _save(out, state)
 
 
-def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wall, out) -> Result:
+def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wall, out, report=True) -> Result:
     from shearlab.study import error_estimate_for
 
     order = {label: i for i, label in enumerate(state["plan"])}
@@ -487,7 +494,7 @@ def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wal
         result.records.to_csv(out / "records.csv", index=False)
         points.to_csv(out / "points.csv", index=False)
         if evaluation is not None:
-            result.report(out)
+            result.report(out, pages=report)
     return result
 
 
@@ -535,11 +542,11 @@ class FlowFunctionResult:
 
 
 def _locus_task(payload) -> Result:
-    test, material, cell, fidelity, seed, out, threads = payload
+    test, material, cell, fidelity, seed, out, threads, report = payload
     out = Path(out) if out is not None else None
     resume = out is not None and (out / CHECKPOINT).exists()
     return run_test(test, material, cell=cell, fidelity=fidelity, out=out, seed=seed, resume=resume,
-                    threads=threads)
+                    threads=threads, report=report)
 
 
 def run_flow_function(test, material: Material, *, cell: RingShearCell | None = None,
@@ -579,7 +586,7 @@ def run_flow_function(test, material: Material, *, cell: RingShearCell | None = 
             raise InputError(f"{folder}: a run is already there: allowed --resume to continue it, or "
                              f"another --out")
         payloads[k] = (locus, material, cell, fidelity, seed, None if folder is None else str(folder),
-                       1 if parallel else None)
+                       1 if parallel else None, True)
     results: dict[int, Result] = {}
     failed: dict = {}
 

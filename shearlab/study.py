@@ -120,14 +120,14 @@ class StudyResult:
 
 def _task(payload) -> dict:
     """One (rung, replica): a full run in its own folder; returns its summary row."""
-    test, material, fidelity, seed, out = payload
+    test, material, fidelity, seed, out, report = payload
     from shearlab.run import _locus_task
 
     out = Path(out)
     t0 = time.perf_counter()
     try:
         # single-threaded engines: wall times compare across rungs whatever runs beside
-        result = _locus_task((test, material, None, fidelity, seed, str(out), 1))
+        result = _locus_task((test, material, None, fidelity, seed, str(out), 1, report))
     except SimulationError as error:
         # a guard stopped this filling: a result of the rung (it fails that often), kept
         # like a finished task, so a restart does not repeat it (the seed fixes the run)
@@ -297,8 +297,9 @@ def adopt_runs(folders, material: Material, test: YieldLocusTest, fidelities: li
 
 def run_study(material: Material, test: YieldLocusTest, fidelities: list[Fidelity], *,
               replicas=None, out: str | Path | None = None, jobs: int = 1, scheduler=None,
-              tolerances: Tolerances | None = None, progress=None, adopt=()) -> StudyResult:
-    """Run the ladder (cheapest first, finest last); see the module docstring."""
+              tolerances: Tolerances | None = None, progress=None, adopt=(), run_reports: bool = True) -> StudyResult:
+    """Run the ladder (cheapest first, finest last); see the module docstring. ``run_reports``
+    False: each run's folder gets its data files but no ``report.pdf`` (6-13 s a run)."""
     tolerances = tolerances or Tolerances()
     if len(fidelities) < 2:
         raise InputError(f"--fidelities = {','.join(f.name for f in fidelities)}: allowed two or more "
@@ -321,7 +322,7 @@ def run_study(material: Material, test: YieldLocusTest, fidelities: list[Fidelit
             if done.exists():
                 rows.append(json.loads(done.read_text()))
             else:
-                payloads[(fidelity.name, k + 1)] = (test, material, fidelity, k + 1, str(folder))
+                payloads[(fidelity.name, k + 1)] = (test, material, fidelity, k + 1, str(folder), run_reports)
     for key, row in run_tasks(_task, payloads, jobs=jobs, scheduler=scheduler):
         rows.append(row)
         if progress is not None:

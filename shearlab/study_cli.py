@@ -26,6 +26,8 @@ def study_command(
     sigma_pre_kpa: float = typer.Option(None, help="consolidation stress, overriding the protocol's"),
     tolerance_deg: float = typer.Option(1.0, help="allowed error of φlin and φe against the finest rung [°]"),
     tolerance_rel: float = typer.Option(0.10, help="allowed relative error of τc and σc against the finest rung"),
+    run_reports: bool = typer.Option(True, help="write each run's report.pdf and figures (6-13 s a run; "
+                                                "the data files are written either way)"),
 ) -> None:
     """Run a fidelity ladder with replicas; table, plot and the recommended fidelity."""
     from shearlab.fidelity import Fidelity
@@ -50,7 +52,8 @@ def study_command(
         typer.echo(f"shearlab study: {material.name} | {test.name} at σ_pre = {test.sigma_pre_kpa} kPa | "
                    f"{' < '.join(f.name for f in ladder)} | out {out}")
         result = run_study(material, test, ladder, replicas=replicas, out=out, jobs=jobs,
-                           scheduler=scheduler, tolerances=tolerances, progress=progress, adopt=adopt or ())
+                           scheduler=scheduler, tolerances=tolerances, progress=progress, adopt=adopt or (),
+                           run_reports=run_reports)
     except InputError as error:
         _fail(str(error))
     except SimulationError as error:

@@ -555,14 +555,15 @@ class ReportFiles:
     """Paths written by :func:`write_report`."""
 
     out_dir: Path
-    pdf: Path
+    pdf: Path | None  # None: written without pages (``write_report(..., pages=False)``)
     flow_properties_csv: Path
     shear_points_csv: Path
     evaluation_json: Path
     figures: dict[str, Path]
 
     def all(self) -> list[Path]:
-        return [self.pdf, self.flow_properties_csv, self.shear_points_csv, self.evaluation_json, *self.figures.values()]
+        pdf = [] if self.pdf is None else [self.pdf]
+        return [*pdf, self.flow_properties_csv, self.shear_points_csv, self.evaluation_json, *self.figures.values()]
 
 
 def write_report(
@@ -576,9 +577,11 @@ def write_report(
     data_source: str | None = None,
     date: str | None = None,
     png: bool = True,
+    pages: bool = True,
 ) -> ReportFiles:
     """Write ``report.pdf``, ``flow_properties.csv``, ``shear_points.csv``, ``evaluation.json``
-    and the PNG figures into ``out_dir`` (created if needed).
+    and the PNG figures into ``out_dir`` (created if needed). ``pages`` False: the three
+    tables only, nothing rendered (the PDF and figures cost seconds; batches of runs skip them).
 
     ``records``: stage records DataFrame (see :mod:`shearlab.report.inputs`); ``run_facts``:
     dict (fidelity, wall_time_s, error_estimate, ...); ``reference``: the evaluation of a
@@ -588,16 +591,18 @@ def write_report(
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"{out_dir}: exists and is not a folder (allowed: a folder for the report)")
-    pages = build_report_pages(evaluation, records=records, run_facts=run_facts, reference=reference,
-                               material_name=material_name, data_source=data_source, date=date)
-    pdf_buffer = io.BytesIO()
-    with matplotlib.rc_context(F.STYLE):
-        with PdfPages(pdf_buffer, metadata={"Title": f"Shear test report - {material_name or 'not stated'}",
-                                            "Creator": f"shearlab {_version()}"}) as pdf:
-            for _, fig in pages:
-                pdf.savefig(fig)
+    pdf_buffer = None
+    if pages:
+        rendered = build_report_pages(evaluation, records=records, run_facts=run_facts, reference=reference,
+                                      material_name=material_name, data_source=data_source, date=date)
+        pdf_buffer = io.BytesIO()
+        with matplotlib.rc_context(F.STYLE):
+            with PdfPages(pdf_buffer, metadata={"Title": f"Shear test report - {material_name or 'not stated'}",
+                                                "Creator": f"shearlab {_version()}"}) as pdf:
+                for _, fig in rendered:
+                    pdf.savefig(fig)
     png_bytes: dict[str, bytes] = {}
-    if png:
+    if png and pages:
         for stem, fig in build_png_figures(evaluation, records=records, reference=reference).items():
             buffer = io.BytesIO()
             fig.savefig(buffer, format="png", dpi=150)
@@ -611,7 +616,8 @@ def write_report(
         out_dir.mkdir(parents=True, exist_ok=True)
         for name, text in texts.items():
             (out_dir / name).write_text(text, encoding="utf-8")
-        (out_dir / "report.pdf").write_bytes(pdf_buffer.getvalue())
+        if pdf_buffer is not None:
+            (out_dir / "report.pdf").write_bytes(pdf_buffer.getvalue())
         figures = {}
         for stem, data in png_bytes.items():
             figures[stem] = out_dir / f"{stem}.png"
@@ -620,7 +626,7 @@ def write_report(
         raise InputError(f"{out_dir}: cannot write the report ({error.strerror})") from None
     return ReportFiles(
         out_dir=out_dir,
-        pdf=out_dir / "report.pdf",
+        pdf=out_dir / "report.pdf" if pdf_buffer is not None else None,
         flow_properties_csv=out_dir / "flow_properties.csv",
         shear_points_csv=out_dir / "shear_points.csv",
         evaluation_json=out_dir / "evaluation.json",

@@ -70,6 +70,19 @@ def test_files_written(report):
     assert report.pdf.read_bytes().startswith(b"%PDF")
 
 
+def test_without_pages_only_the_tables_are_written_and_they_are_the_same(report, evaluation, tmp_path):
+    """``pages=False`` (batches of runs): the CSV and JSON tables, byte for byte those of the
+    full report, and no PDF or figure."""
+    files = write_report(tmp_path / "tables", evaluation, records=stage_records(), run_facts=RUN_FACTS,
+                         material_name=MATERIAL, data_source=str(LAB), date="2024-05-06", pages=False)
+    assert files.pdf is None and files.figures == {}
+    assert sorted(p.name for p in (tmp_path / "tables").iterdir()) == [
+        "evaluation.json", "flow_properties.csv", "shear_points.csv"]
+    for name in ("flow_properties_csv", "shear_points_csv", "evaluation_json"):
+        assert getattr(files, name).read_bytes() == getattr(report, name).read_bytes(), name
+    assert [p.name for p in files.all()] == ["flow_properties.csv", "shear_points.csv", "evaluation.json"]
+
+
 def test_flow_properties_csv_has_the_json_keys(report, evaluation):
     table = pd.read_csv(report.flow_properties_csv)
     assert list(table["locus"]) == ["L1", "L2", "L3"]

@@ -40,7 +40,7 @@ def recovered(test_material, tmp_path_factory):
     start = test_material.with_(**START)
     out = tmp_path_factory.mktemp("recover")
     cal = calibrate(start, test, target, parameters_for(start, ["k_adh"], BOUNDS), TEST_FIDELITY, out=out,
-                    **SEARCH)
+                    run_reports=False, **SEARCH)
     return cal, truth, out
 
 
@@ -91,6 +91,9 @@ def test_calibration_writes_card_log_and_comparison(recovered, tmp_path):
     assert prov["fidelity"] == TEST_FIDELITY.name and prov["tolerances"]["relative"] == 0.02
     assert "rho_b_kg_m3" in prov["residuals_search"]
     assert (out / "comparison.pdf").stat().st_size > 5000 and (out / "comparison.png").exists()
+    # run_reports=False: every run's tables (its flags are read from evaluation.json), no PDF
+    for folder in log.folder:
+        assert (out / folder / "evaluation.json").exists() and not (out / folder / "report.pdf").exists()
     # the card round-trips with its provenance
     again = tmp_path / "again.yaml"
     again.write_text(yaml.safe_dump(card.to_dict()))
@@ -102,7 +105,7 @@ def test_a_restarted_calibration_reuses_its_runs(recovered, test_material):
     before = pd.read_csv(out / "evaluations.csv")
     start = test_material.with_(**START)
     again = calibrate(start, small_test(stages=SHORT_STAGES), cal.target, parameters_for(start, ["k_adh"], BOUNDS),
-                      TEST_FIDELITY, out=out, **SEARCH)
+                      TEST_FIDELITY, out=out, run_reports=False, **SEARCH)
     assert again.parameters == cal.parameters
     assert len(pd.read_csv(out / "evaluations.csv")) == len(before)  # nothing recomputed
 

@@ -104,13 +104,13 @@ def test_killed_and_resumed_run_repeats_the_uninterrupted_one(test_material, fin
 
     with pytest.raises(KeyboardInterrupt):
         run_test(test, test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
-                 resume=True, progress=killed_in_preshear, checkpoint_every_s=0.0)
+                 resume=True, progress=killed_in_preshear, checkpoint_every_s=0.0, report=False)
     with open(out / CHECKPOINT, "rb") as handle:
         state = pickle.load(handle)
     assert [r.label for r in state["results"]] == ["fill", "consolidate"]
     assert state["partial"]["label"] == "preshear-0" and len(state["partial"]["frames"]) == 1
     resumed = run_test(test, test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
-                       resume=True)
+                       resume=True, report=False)
     pd.testing.assert_frame_equal(resumed.shear_points.reset_index(drop=True),
                                   reference.shear_points.reset_index(drop=True))
     preshear = [s for s in resumed.stages if s.label == "preshear-0"][0]
@@ -138,7 +138,7 @@ def test_a_point_killed_inside_its_shear_resumes_from_its_checkpoint(test_materi
 
     with pytest.raises(KeyboardInterrupt):
         run_test(small_test(), test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
-                 resume=True, progress=killed_in_shear_2, checkpoint_every_s=0.0)
+                 resume=True, progress=killed_in_shear_2, checkpoint_every_s=0.0, report=False)
     assert {"unload-1", "shear-1", "unload-2"} <= set(seen)  # progress from inside the points
     with open(out / CHECKPOINT, "rb") as handle:
         state = pickle.load(handle)
@@ -147,7 +147,7 @@ def test_a_point_killed_inside_its_shear_resumes_from_its_checkpoint(test_materi
     assert held["key"] == "2" and [r.label for r in held["results"]] == ["unload-2"]
     assert held["loop"]["label"] == "shear-2"
     resumed = run_test(small_test(), test_material, cell=TEST_CELL, fidelity=TEST_FIDELITY, out=out, seed=3,
-                       resume=True)
+                       resume=True, report=False)
     pd.testing.assert_frame_equal(resumed.shear_points.reset_index(drop=True),
                                   reference.shear_points.reset_index(drop=True))
     shear_2 = [s for s in resumed.stages if s.label == "shear-2"][0]
@@ -222,7 +222,7 @@ def single_thread_runs(test_material, finished_run, tmp_path_factory):
     serial, serial_out = finished_run
     out = tmp_path_factory.mktemp("single-thread")
     parallel = small_test().run(test_material, TEST_CELL, TEST_FIDELITY, seed=3, jobs=2, resume=True,
-                                out=checkpoint_through_preshear(serial_out, out / "parallel"))
+                                out=checkpoint_through_preshear(serial_out, out / "parallel"), report=False)
     return TEST_FIDELITY, serial, parallel, serial_out
 
 
@@ -243,7 +243,7 @@ def test_shear_points_on_a_dask_cluster_equal_the_serial_ones(test_material, sin
                                   dashboard_address=None) as cluster:
         result = small_test().run(test_material, TEST_CELL, fidelity, seed=3, resume=True,
                                   out=checkpoint_through_preshear(serial_out, tmp_path / "dask"),
-                                  scheduler=cluster.scheduler_address)
+                                  scheduler=cluster.scheduler_address, report=False)
     pd.testing.assert_frame_equal(serial.shear_points.reset_index(drop=True),
                                   result.shear_points.reset_index(drop=True))
 
@@ -270,14 +270,16 @@ def test_a_failed_point_costs_no_finished_point(test_material, finished_run, tmp
     monkeypatch.setattr(run_module, "_run_point_here", flaky)
     out = checkpoint_through_preshear(reference_out, tmp_path / "flaky")
     with pytest.raises(TaskFailure, match="the engine stopped"):
-        small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3, resume=True)
+        small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3, resume=True, report=False)
     with open(out / CHECKPOINT, "rb") as handle:
         state = pickle.load(handle)
     assert {"shear-1", "shear-3"} <= {r.label for r in state["results"]}
     assert "shear-2" not in {r.label for r in state["results"]}
     calls.clear()
-    resumed = small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3, resume=True)
+    resumed = small_test().run(test_material, TEST_CELL, TEST_FIDELITY, out=out, seed=3, resume=True,
+                               report=False)
     assert calls == ["unload-2"]
+    assert (out / "evaluation.json").exists() and not (out / "report.pdf").exists()  # report=False: tables only
     pd.testing.assert_frame_equal(resumed.shear_points.reset_index(drop=True),
                                   reference.shear_points.reset_index(drop=True))
 

@@ -90,7 +90,7 @@ def test_a_run_a_guard_stops_is_a_result_of_its_rung_not_the_end_of_the_study(tm
         raise SimulationError("overlap 10 % of a radius at 0.63 s: the contacts are too soft for the load")
 
     monkeypatch.setattr(shearlab.run, "_locus_task", stopped)
-    row = _task((None, None, Fidelity.load("quick"), 2, str(tmp_path / "quick" / "seed-2")))
+    row = _task((None, None, Fidelity.load("quick"), 2, str(tmp_path / "quick" / "seed-2"), True))
     assert not row["evaluated"] and "too soft" in row["stopped"] and np.isnan(row["phi_e_deg"])
     assert json.loads((tmp_path / "quick" / "seed-2" / "task.json").read_text())["stopped"] == row["stopped"]
     # the rung's statistics are its other runs'; it is not recommended even inside the tolerances
@@ -177,7 +177,7 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
         rungs.append(str(path))
     out = tmp_path / "study"
     args = ["study", str(card), "--fidelities", ",".join(rungs), "--protocol", str(protocol),
-            "--out", str(out), "--jobs", "1"]  # run_tasks on processes: test_protocol
+            "--out", str(out), "--jobs", "1", "--no-run-reports"]  # run_tasks on processes: test_protocol
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
     runs = pd.read_csv(out / "study_runs.csv")
@@ -186,6 +186,7 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
     assert table.iloc[1].phi_e_deg_error == 0.0 and np.isfinite(table.iloc[0].phi_e_deg_error)
     assert table.iloc[0].phi_e_deg_spread > 0.0               # different seeds, different fillings
     for folder in out.glob("*/seed-*"):                       # every run was really consolidated
+        assert (folder / "evaluation.json").exists() and not (folder / "report.pdf").exists()  # --no-run-reports
         points = pd.read_csv(folder / "points.csv")
         assert points[points.kind == "preshear"].sigma_kpa.iloc[0] == pytest.approx(10.0, rel=0.2)
     estimates = json.loads((out / "error_estimates.json").read_text())
@@ -199,7 +200,8 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
     # runs made elsewhere are adopted as tasks, not rerun: one seed per rung, both adopted
     out2 = tmp_path / "adopting"
     adopt = ["--replicas", "fast=1,slow=1", "--adopt", str(out / "fast" / "seed-1"), "--adopt", str(out / "slow" / "seed-1")]
-    args2 = ["study", str(card), "--fidelities", ",".join(rungs), "--protocol", str(protocol), "--out", str(out2)]
+    args2 = ["study", str(card), "--fidelities", ",".join(rungs), "--protocol", str(protocol), "--no-run-reports",
+             "--out", str(out2)]
     result = CliRunner().invoke(app, args2 + adopt)
     assert result.exit_code == 0, result.output
     adopted = pd.read_csv(out2 / "study_runs.csv")
@@ -232,7 +234,8 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
     (shipped / "checkpoint.pkl").unlink()
     (shipped / "task.json").unlink()
     out3 = tmp_path / "from-files"
-    args3 = ["study", str(card), "--fidelities", ",".join(rungs), "--protocol", str(protocol), "--out", str(out3),
+    args3 = ["study", str(card), "--fidelities", ",".join(rungs), "--protocol", str(protocol), "--no-run-reports",
+             "--out", str(out3),
              "--replicas", "fast=1,slow=1", "--adopt", str(out / "fast" / "seed-1"), "--adopt", str(shipped)]
     result = CliRunner().invoke(app, args3)
     assert result.exit_code == 0, result.output

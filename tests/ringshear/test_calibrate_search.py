@@ -196,7 +196,8 @@ class _FakeLocus:
 def _fake_runs(monkeypatch, offsets, flagged_seeds=(), fail=None):
     """``run_test`` replaced by a known response: τc = 2 + 4 log10(k_adh / 1e6) kPa plus a
     fixed offset per seed (the replica noise, known exactly); writes the points a report reads.
-    ``calls`` gets (k_adh, seed) per run, ``calls.threads`` the engine threads it was given;
+    ``calls`` gets (k_adh, seed) per run, ``calls.threads`` the engine threads it was given,
+    ``calls.reports`` whether its report pages were asked for;
     ``fail(k_adh, seed)`` true makes that run stop with a SimulationError."""
     import shearlab.run
     from shearlab.errors import SimulationError
@@ -206,13 +207,15 @@ def _fake_runs(monkeypatch, offsets, flagged_seeds=(), fail=None):
 
     calls = Calls()
     calls.threads = []
+    calls.reports = []
 
-    def run_test(test, material, *, fidelity, out, seed, jobs, resume, threads=None):
+    def run_test(test, material, *, fidelity, out, seed, jobs, resume, threads=None, report=True):
         if fail is not None and fail(material.k_adh, seed):
             out.mkdir(parents=True, exist_ok=True)
             (out / "checkpoint.pkl").write_bytes(b"half done")  # a killed run leaves its checkpoint
             raise SimulationError(f"blow-up in the fake run at seed {seed}")
         calls.threads.append(threads)
+        calls.reports.append(report)
         tau_c = 2.0 + 4.0 * math.log10(material.k_adh / 1e6) + offsets[seed]
         slope = math.tan(math.radians(40.0))
         out.mkdir(parents=True, exist_ok=True)
@@ -541,12 +544,14 @@ def test_runs_on_a_dask_cluster_equal_the_serial_ones_with_one_engine_thread_eac
     calls = _fake_runs(monkeypatch, offsets)
     serial = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "serial", **kwargs)
     assert set(calls.threads) == {None}  # alone: the fidelity's threads
+    assert set(calls.reports) == {True}  # each run's report by default
     calls = _fake_runs(monkeypatch, offsets)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
         spread = calibrate(start, small_test(), target, params, TEST_FIDELITY, out=tmp_path / "dask",
-                           scheduler=cluster.scheduler_address, **kwargs)
+                           scheduler=cluster.scheduler_address, run_reports=False, **kwargs)
     assert set(calls.threads) == {1}
+    assert set(calls.reports) == {False}  # run_reports=False reaches the runs on the workers
     assert spread.parameters == serial.parameters
     assert spread.facts["replicas"] == serial.facts["replicas"]
     columns = ["key", "index", "role", "seed", "folder", "k_adh", "tau_c_kpa"]

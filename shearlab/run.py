@@ -121,7 +121,7 @@ class Result:
 
     def report(self, path: str | Path, pages: bool = True) -> Path:
         """Write the report folder (PDF, CSV, figures; ``pages`` False: the CSV and JSON tables
-        only); returns the PDF's path."""
+        only); returns the PDF's path (where it would be, with ``pages`` False)."""
         from shearlab.report import write_report
 
         path = Path(path)

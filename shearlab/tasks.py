@@ -13,12 +13,21 @@ every payload and yields ``(key, result)`` as each finishes, in completion order
 A task that raises does not stop the others: the caller receives every finished result
 first (and checkpoints it), then one :class:`TaskFailure` naming the failed keys, so a
 restart never recomputes a finished task.
+
+A local pool does not outlive its caller: SIGTERM to the calling process (a batch system's
+stop, ``kill``) is turned into ``SystemExit`` while the pool runs, and any exit of the caller
+before the tasks are done (that, Ctrl-C, an error while it handles a result) terminates the
+pool's processes instead of leaving them running unsupervised. The tasks' own checkpoints
+keep what they had finished.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import multiprocessing
+import signal
+import threading
 from collections.abc import Callable, Hashable, Iterable, Iterator
 from typing import Any
 
@@ -54,6 +63,40 @@ def _client(scheduler):
     except OSError as error:
         raise InputError(f"--scheduler = {scheduler!r}: no Dask scheduler answers there ({error}): "
                          f"allowed the address of a running dask scheduler") from None
+
+
+@contextlib.contextmanager
+def _sigterm_as_exit():
+    """While the block runs, SIGTERM raises ``SystemExit(143)`` (the shell's code for it) in
+    the main thread instead of ending the process at once, so ``run_tasks`` can stop its pool.
+    Signal handlers belong to the main thread; elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def stop(signum, frame):
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _terminate(pool: cf.ProcessPoolExecutor) -> None:
+    """End a process pool now: its running tasks are killed (SIGTERM), queued ones dropped.
+    ``shutdown`` alone waits for running tasks; Python 3.14's ``terminate_workers`` does this."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.join(timeout=10)
+        if process.is_alive():  # a task that handles SIGTERM itself (a nested pool) and hangs
+            process.kill()
+            process.join(timeout=10)
 
 
 def _collect(futures: dict, completed, failures: dict) -> Iterator[tuple[Hashable, Any]]:
@@ -95,8 +138,14 @@ def run_tasks(function: Callable[[Any], Any], payloads: dict[Hashable, Any] | It
             yield key, result
     else:
         context = multiprocessing.get_context("spawn")
-        with cf.ProcessPoolExecutor(max_workers=min(jobs, len(items)), mp_context=context) as pool:
-            futures = {pool.submit(function, payload): key for key, payload in items}
-            yield from _collect(futures, cf.as_completed(futures), failures)
+        pool = cf.ProcessPoolExecutor(max_workers=min(jobs, len(items)), mp_context=context)
+        with _sigterm_as_exit():
+            try:
+                futures = {pool.submit(function, payload): key for key, payload in items}
+                yield from _collect(futures, cf.as_completed(futures), failures)
+            except BaseException:  # SIGTERM, Ctrl-C, the caller's error or close(): no orphans
+                _terminate(pool)
+                raise
+        pool.shutdown()
     if failures:
         raise TaskFailure(failures)

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import json
-import subprocess
+import os
 import pickle
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -292,6 +297,61 @@ def test_task_runner_delivers_finished_tasks_before_the_failure():
         for key, value in run_tasks(_fails_on_b, {"a": 1, "b": 2, "c": 3}):
             seen.append((key, value))
     assert seen == [("a", 2), ("c", 6)]
+
+
+_SLEEPING_TASKS = """
+import os, sys, time
+from pathlib import Path
+from shearlab.tasks import run_tasks
+
+def sleep_long(path):
+    Path(path).write_text(str(os.getpid()))
+    time.sleep(300)
+
+if __name__ == "__main__":
+    folder = Path(sys.argv[1])
+    for _ in run_tasks(sleep_long, {k: str(folder / f"{k}.pid") for k in range(2)}, jobs=2):
+        pass
+"""
+
+
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT])
+def test_stopping_the_caller_ends_its_task_processes(tmp_path, stop):
+    """SIGTERM (a batch system's stop, ``kill``) or Ctrl-C sent to the process running a pool
+    of tasks ends the pool's processes too; before, SIGTERM left them running unsupervised."""
+    script = tmp_path / "tasks.py"
+    script.write_text(_SLEEPING_TASKS)
+    caller = subprocess.Popen([sys.executable, str(script), str(tmp_path)], start_new_session=True)
+    pids = []
+    try:
+        deadline = time.monotonic() + 120
+        while len(pids) < 2 and time.monotonic() < deadline and caller.poll() is None:
+            time.sleep(0.2)
+            pids = [int(p.read_text()) for p in tmp_path.glob("*.pid") if p.read_text()]
+        assert len(pids) == 2, "the two tasks never started"
+        caller.send_signal(stop)  # to the caller only, not to its process group
+        assert caller.wait(timeout=60) != 0
+        alive = pids
+        for _ in range(100):
+            alive = [pid for pid in pids if _running(pid)]
+            if not alive:
+                break
+            time.sleep(0.1)
+        assert not alive, f"task processes {alive} outlived their caller"
+    finally:
+        caller.kill()
+        for pid in pids:
+            if _running(pid):
+                os.kill(pid, signal.SIGKILL)
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    status = Path(f"/proc/{pid}/status")
+    return not (status.exists() and "\tZ" in status.read_text().split("State:")[1][:4])
 
 
 def test_bad_scheduler_address_is_one_line(tmp_path):

@@ -378,7 +378,9 @@ def test_a_scene_saved_before_the_plastic_limit_slot_runs_as_the_seeds_law():
     from shearlab.engine import Scene, plane
     from shearlab.engine.laws import N_SLOTS, PLASTIC_LIMIT
 
-    law = ContactLaw("mepa", k1=K1 * 1e-3, k2=K2 * 1e-3, k_adh=K_ADH * 1e-3, n=1.5, restitution=0.5, mu_s=0.3)
+    # with rolling: the kernel variant of the cluster tests (one compilation fewer)
+    law = ContactLaw("mepa", k1=K1 * 1e-3, k2=K2 * 1e-3, k_adh=K_ADH * 1e-3, n=1.5, restitution=0.5, mu_s=0.3,
+                     mu_r=0.1)
     pos = [[0.0, 0.0, 1.0e-3], [0.0, 0.0, 2.99e-3], [0.5e-3, 0.0, 5.0e-3]]
 
     def scene():

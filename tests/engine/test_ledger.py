@@ -117,15 +117,17 @@ def test_mepa_plastic_loss_past_the_plastic_limit_stops_growing():
         assert parts["plastic"] == pytest.approx(lost, rel=5e-3)
 
 
+# (the next two: any law; MEPA with adhesion, friction and rolling is a kernel variant the
+# cluster and stability tests compile anyway)
 def test_balance_needs_a_ledger_scene():
-    scene = Scene(radius=[1e-3], pos=[[0, 0, 2e-3]], density=2500.0, law=LAWS["linear"],
+    scene = Scene(radius=[1e-3], pos=[[0, 0, 2e-3]], density=2500.0, law=LAWS["mepa"],
                   walls=[plane((0, 0, 0), (0, 0, 1))])
     with pytest.raises(InputError, match="ledger=True"):
         energy_balance(scene.advance(10, 5))
 
 
 def test_ledger_is_compiled_only_when_asked():
-    scene = Scene(radius=[1e-3], pos=[[0, 0, 2e-3]], density=2500.0, law=LAWS["linear"],
+    scene = Scene(radius=[1e-3], pos=[[0, 0, 2e-3]], density=2500.0, law=LAWS["mepa"],
                   walls=[plane((0, 0, 0), (0, 0, 1))])
     assert scene.physics["ledger"] is False
     assert "wall_work_j" not in scene.advance(10, 5)

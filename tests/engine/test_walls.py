@@ -53,7 +53,10 @@ def test_servo_holds_the_target_force():
     rng = np.random.default_rng(0)
     grid = np.stack(np.meshgrid(np.arange(5), np.arange(5), np.arange(3), indexing="ij"), -1).reshape(-1, 3)
     pos = grid * 2.2 * R + [R, R, R] + rng.normal(0, 1e-5, grid.shape)
-    law = ContactLaw("hertz", youngs_modulus=5e7, poisson_ratio=0.3, restitution=0.3, mu_s=0.3)
+    # any cohesive-frictional law: MEPA with adhesion and rolling in a periodic box is the
+    # kernel variant the neighbour-list tests compile (one compilation fewer)
+    law = ContactLaw("mepa", k1=2e6, k2=1e7, k_adh=1e6, n=1.5, restitution=0.3, mu_s=0.3, mu_r=0.1,
+                     rolling_damping=0.3)
     target = 1.0
     top = pos[:, 2].max() + R + 1e-4
     lid = plane((0, 0, top), (0, 0, -1), name="lid", servo=Servo(target, gain=2e-2, max_speed=0.05))

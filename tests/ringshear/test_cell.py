@@ -50,7 +50,10 @@ def test_torque_to_shear_stress_on_a_rigid_body_case(test_material):
     pos[:, 2] += 1e-7  # a touch of overlap with the lid
     rho = np.hypot(pos[:, 0], pos[:, 1])
     mu = 0.5
-    law = test_material.contact_law().with_(mu_s=mu, mu_r=0.0, k_adh=0.0)
+    # rolling friction and adhesion a millionth of the card's: no effect at the 1 % asserted,
+    # and the scene runs the ring cell's kernel variant instead of compiling one of its own
+    card = test_material.contact_law()
+    law = card.with_(mu_s=mu, mu_r=1e-6 * card.mu_r, k_adh=1e-6 * card.k_adh)
     walls = [plane((0, 0, 0), (0, 0, 1), name="base"),
              cylinder((0, 0, 0), (0, 0, 1), 0.001, inside=False, name="inner"),
              cylinder((0, 0, 0), (0, 0, 1), 1.0, inside=True, name="outer"),

@@ -5,14 +5,19 @@ the parallel kernel: comparing them is comparing the two compiled versions as we
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 import pytest
 
 from shearlab.engine import ContactLaw, Scene, plane
 
-pytestmark = [pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 threads"),
-              pytest.mark.two_threads]
+
+def two_threads(test):
+    """The tests that run scenes on two threads (`make test` runs them after the rest, alone)."""
+    needs = pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs 2 threads")
+    return pytest.mark.two_threads(needs(test))
 
 
 def dense_bed(threads):
@@ -28,6 +33,7 @@ def dense_bed(threads):
                  walls=[plane((0, 0, 0), (0, 0, 1), name="floor")], threads=threads, dt=2e-8)
 
 
+@two_threads
 def test_one_and_two_threads_give_the_same_forces(monkeypatch):
     import shearlab.engine.scene as scene_module
     from shearlab.engine.step import advance_kernel, advance_kernel_one_thread
@@ -59,6 +65,7 @@ def test_one_and_two_threads_give_the_same_forces(monkeypatch):
     np.testing.assert_allclose(f2, f1, rtol=0, atol=1e-9 * scale)
 
 
+@two_threads
 def test_single_force_evaluation_matches_to_1e12():
     one, two = dense_bed(1), dense_bed(2)
     one.advance(1)
@@ -69,6 +76,7 @@ def test_single_force_evaluation_matches_to_1e12():
     np.testing.assert_allclose(two.torques, one.torques, rtol=0, atol=1e-12 * np.abs(one.torques).max())
 
 
+@two_threads
 def test_same_seed_same_run():
     a, b = dense_bed(2), dense_bed(2)
     a.advance(2000)
@@ -76,6 +84,7 @@ def test_same_seed_same_run():
     np.testing.assert_array_equal(a.positions, b.positions)
 
 
+@two_threads
 def test_the_result_does_not_depend_on_which_thread_took_which_chunk():
     """The threads take the chunks in turn (a dynamic schedule): one worker taking all of a
     two-thread scene's chunks must give the two workers' run to the last bit."""
@@ -89,6 +98,7 @@ def test_the_result_does_not_depend_on_which_thread_took_which_chunk():
     np.testing.assert_array_equal(alone.forces, shared.forces)
 
 
+@two_threads
 def test_a_sheared_ring_shear_cell_runs_the_same_on_two_threads():
     """The cell's own physics at two threads: cylinders, bars moving with the lid (kinematic
     particles), the lid's force servo, MEPA with adhesion and rolling. A settled bed is
@@ -133,3 +143,40 @@ def test_a_sheared_ring_shear_cell_runs_the_same_on_two_threads():
                                atol=1e-9 * np.abs(torque).max())
     np.testing.assert_allclose(samples["two"]["lid_z_m"].to_numpy(), samples["one"]["lid_z_m"].to_numpy(),
                                rtol=0, atol=1e-12)
+
+
+def _ring_without_sector():
+    from test_sector import LAW, cell_walls, sector_particles  # tests/engine is on sys.path
+
+    radius, pos, vel, omega = sector_particles(math.pi / 2)
+    return Scene(radius, pos, vel=vel, omega=omega, density=2500.0, law=LAW, dt=2e-6, skin=2e-4,
+                 walls=cell_walls(8.0), threads=1)
+
+
+def _sector():
+    from test_sector import LAW, cell_walls, sector_particles  # tests/engine is on sys.path
+
+    radius, pos, vel, omega = sector_particles(math.pi / 2)
+    return Scene(radius, pos, vel=vel, omega=omega, density=2500.0, law=LAW, dt=2e-6, skin=2e-4,
+                 walls=cell_walls(8.0), sector=math.pi / 2, threads=1)
+
+
+@pytest.mark.parametrize("make, steps", [(lambda: dense_bed(1), 1000), (_ring_without_sector, 3000), (_sector, 3000)],
+                         ids=["periodic bed", "ring cell", "sector"])
+def test_the_parallel_kernel_on_one_thread_steps_as_its_serial_twin(make, steps, monkeypatch):
+    """The parallel kernel run on one thread against the serial twin a one-thread scene runs:
+    the same source compiled twice, so the same steps up to round-off. These are the scenes
+    of the two-thread tests (a periodic MEPA bed, the annulus between cylinders, a sector):
+    their parallel variants compile here, inside the suite's two-worker part, and the
+    two-thread tests after it load them from Numba's cache instead of compiling them alone."""
+    import shearlab.engine.scene as scene_module
+    from shearlab.engine.step import advance_kernel
+
+    twin, parallel = make(), make()
+    twin.advance(steps)
+    monkeypatch.setattr(scene_module, "advance_kernel_one_thread", advance_kernel)
+    parallel.advance(steps)
+    assert parallel.threads == 1 and twin.contact_count() >= 10
+    scale = np.abs(twin.forces).max()
+    np.testing.assert_allclose(parallel.forces, twin.forces, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(parallel.positions, twin.positions, rtol=0, atol=1e-12)

@@ -59,17 +59,17 @@ calibration:
   residuals_search:
     phi_e_deg: 0.4042
   residuals_replica_mean:
-    phi_e_deg: 0.5169
+    phi_e_deg: 0.2152
   final_point_mean_95:
     phi_e_deg:
-    - 46.07
-    - 48.37
+    - 45.93
+    - 47.9
   target_inside_final_interval:
     phi_e_deg: true
   parameters:
     k_adh:
       value: 513889000.0
-      uncertainty: 155000000.0
+      uncertainty: 158000000.0
       card_key: contact.k_adh_n_per_m_pow_n
   evaluations: 4
   final_from: line
@@ -81,22 +81,21 @@ calibration:
     inside_runs: false
     runs: 18
   line_through_all_runs:
-    value: 496000000.0
-    low: 450500000.0
-    high: 546100000.0
-    slope: 30.12
+    value: 506400000.0
+    low: 469000000.0
+    high: 546700000.0
+    slope: 31.04
     inside_runs: false
-    runs: 74
+    runs: 96
   search_seeds:
   - 1
   - 2
-  wall_time_s: 36240.3
+  wall_time_s: 47450.5
   note: 'calibrated k_adh from the line through the 18 runs at the search''s points:
     5.139e+08 (95 % 3.574e+08 … 7.388e+08), the search''s best point 7.299e+08; the
     target phi_e_deg 46.7 lies inside the 95 % interval of the final point''s mean
-    over 56 seeds, 46.1 … 48.4; for that interval to be within ± the tolerance in
-    phi_e_deg the final point needs 74 seeds (--replicas 72); the final point''s 56
-    seeds scatter by sd 4.29 in phi_e_deg: a search point''s mean is within the tolerance
-    of its noise with 19 seeds (--search-replicas 19); 29 of the final point''s 56
-    loci have a shear point above their preshear τ (shear_tau_above_preshear), which
-    puts φe high; without them φe 45.0'
+    over 78 seeds, 45.9 … 47.9; the final point''s 78 seeds scatter by sd 4.37 in
+    phi_e_deg: a search point''s mean is within the tolerance of its noise with 20
+    seeds (--search-replicas 20); 40 of the final point''s 78 loci have a shear point
+    above their preshear τ (shear_tau_above_preshear), which puts φe high; without
+    them φe 44.5'

@@ -9,8 +9,8 @@ from __future__ import annotations
 # last and one worker ran the long tail alone. The second file is the energy ledger's, not
 # another of plain ring-cell runs: the ring cell's kernel compiles once, on the first worker,
 # while the second compiles the ledger's variant (with the calibration second, both workers
-# compiled the same kernel side by side: 21 compilations of 20 variants, measured with a
-# plugin counting Numba's cache misses per test).
+# compiled the same kernel side by side: measured with a plugin counting Numba's cache misses
+# per test).
 LONGEST_FIRST = (
     "ringshear/test_study.py",
     "ringshear/test_energy_ledger.py",

@@ -145,23 +145,18 @@ def test_a_sheared_ring_shear_cell_runs_the_same_on_two_threads():
                                rtol=0, atol=1e-12)
 
 
-def _ring_without_sector():
+def _annulus(sector: float | None):
+    """test_sector's quarter of a ring of particles between the cell's cylinders, as a
+    periodic sector or (``None``) as particles in the full ring."""
     from test_sector import LAW, cell_walls, sector_particles  # tests/engine is on sys.path
 
     radius, pos, vel, omega = sector_particles(math.pi / 2)
     return Scene(radius, pos, vel=vel, omega=omega, density=2500.0, law=LAW, dt=2e-6, skin=2e-4,
-                 walls=cell_walls(8.0), threads=1)
+                 walls=cell_walls(8.0), sector=sector, threads=1)
 
 
-def _sector():
-    from test_sector import LAW, cell_walls, sector_particles  # tests/engine is on sys.path
-
-    radius, pos, vel, omega = sector_particles(math.pi / 2)
-    return Scene(radius, pos, vel=vel, omega=omega, density=2500.0, law=LAW, dt=2e-6, skin=2e-4,
-                 walls=cell_walls(8.0), sector=math.pi / 2, threads=1)
-
-
-@pytest.mark.parametrize("make, steps", [(lambda: dense_bed(1), 1000), (_ring_without_sector, 3000), (_sector, 3000)],
+@pytest.mark.parametrize("make, steps", [(lambda: dense_bed(1), 1000), (lambda: _annulus(None), 3000),
+                                         (lambda: _annulus(math.pi / 2), 3000)],
                          ids=["periodic bed", "ring cell", "sector"])
 def test_the_parallel_kernel_on_one_thread_steps_as_its_serial_twin(make, steps, monkeypatch):
     """The parallel kernel run on one thread against the serial twin a one-thread scene runs:

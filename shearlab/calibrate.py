@@ -551,8 +551,10 @@ def calibrate(material: Material, test: YieldLocusTest, target: CalibrationTarge
     for n, inside in holds.items():
         if inside is not None:
             low, high = interval[n]
+            half, tol = (high - low) / 2.0, target.tolerance(n, angle_deg, relative)
             message += (f"; the target {n} {target.values[n]:g} lies {'inside' if inside else 'outside'} the 95 % "
-                        f"interval of the final point's mean over {len(reps)} seeds, {low:.3g} … {high:.3g}")
+                        f"interval of the final point's mean over {len(reps)} seeds, {low:.4g} … {high:.4g} "
+                        f"(± {half:.2g}: {'within' if half <= tol else 'wider than'} ± the tolerance {tol:.3g})")
     for n, needed in seeds_for_interval(spread, target, angle_deg, relative).items():
         if needed > len(reps):
             message += (f"; for that interval to be within ± the tolerance in {n} the final point needs {needed} "

@@ -428,6 +428,11 @@ def test_the_line_through_the_search_runs_decides_the_calibrated_value(monkeypat
     assert (rep["low_95"], rep["high_95"]) == pytest.approx((low, high), rel=1e-12)
     assert low < target.values["tau_c_kpa"] < high and lined.facts["target_inside_final_interval"] == {"tau_c_kpa": True}
     assert "lies inside the 95 % interval of the final point's mean over 4 seeds" in lined.message
+    # sd 1.22 kPa over four seeds: the interval is ± 1.9 kPa, wider than the ± 10 % asked, and the note says so
+    tol = 0.10 * target.values["tau_c_kpa"]
+    assert (high - low) / 2.0 > tol
+    assert (f"{low:.4g} … {high:.4g} (± {(high - low) / 2.0:.2g}: wider than ± the tolerance {tol:.3g})"
+            in lined.message)
     assert "from the line through the 4 runs at the search's points" in lined.message
     # the card and its provenance carry the line's value; a restart runs nothing again
     import yaml
@@ -518,6 +523,8 @@ def test_a_final_point_whose_seeds_all_lie_high_misses_the_target_beyond_its_noi
     assert cal.facts["target_inside_final_interval"] == {"tau_c_kpa": False}
     assert "lies outside the 95 % interval of the final point's mean over 4 seeds" in cal.message
     assert "needs" not in cal.message  # sd 0.08 kPa: four seeds already narrow it inside ± 0.5·7.2 kPa
+    half = (rep["high_95"] - rep["low_95"]) / 2.0
+    assert f"(± {half:.2g}: within ± the tolerance {0.5 * target.values['tau_c_kpa']:.3g})" in cal.message
     import yaml
 
     card = yaml.safe_load((tmp_path / "calibrated.yaml").read_text())

@@ -59,17 +59,17 @@ calibration:
   residuals_search:
     phi_e_deg: -0.7361
   residuals_replica_mean:
-    phi_e_deg: -0.1105
+    phi_e_deg: -0.3276
   final_point_mean_95:
     phi_e_deg:
-    - 45.91
-    - 48.47
+    - 46.04
+    - 47.91
   target_inside_final_interval:
     phi_e_deg: true
   parameters:
     k_adh:
       value: 800889000.0
-      uncertainty: 196000000.0
+      uncertainty: 185000000.0
       card_key: contact.k_adh_n_per_m_pow_n
   evaluations: 2
   final_from: line
@@ -81,22 +81,21 @@ calibration:
     inside_runs: false
     runs: 14
   line_through_all_runs:
-    value: 806900000.0
-    low: 737700000.0
-    high: 882600000.0
-    slope: 30.4
+    value: 820200000.0
+    low: 761600000.0
+    high: 883300000.0
+    slope: 29.42
     inside_runs: false
-    runs: 76
+    runs: 116
   search_seeds:
   - 1
   - 2
-  wall_time_s: 29892.5
+  wall_time_s: 44888.7
   note: 'calibrated k_adh from the line through the 14 runs at the search''s points:
     8.009e+08 (95 % 6.282e+08 … 1.021e+09), the search''s best point 7.12e+08; the
     target phi_e_deg 47.3 lies inside the 95 % interval of the final point''s mean
-    over 62 seeds, 45.9 … 48.5; for that interval to be within ± the tolerance in
-    phi_e_deg the final point needs 101 seeds (--replicas 99); the final point''s
-    62 seeds scatter by sd 5.05 in phi_e_deg: a search point''s mean is within the
-    tolerance of its noise with 26 seeds (--search-replicas 26); 30 of the final point''s
-    62 loci have a shear point above their preshear τ (shear_tau_above_preshear),
-    which puts φe high; without them φe 44.0'
+    over 102 seeds, 46.04 … 47.91 (± 0.94: within ± the tolerance 1); the final point''s
+    102 seeds scatter by sd 4.77 in phi_e_deg: a search point''s mean is within the
+    tolerance of its noise with 23 seeds (--search-replicas 23); 43 of the final point''s
+    102 loci have a shear point above their preshear τ (shear_tau_above_preshear),
+    which puts φe high; without them φe 44.6'

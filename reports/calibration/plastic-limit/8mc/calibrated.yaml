@@ -94,8 +94,8 @@ calibration:
   note: 'calibrated k_adh from the line through the 18 runs at the search''s points:
     5.139e+08 (95 % 3.574e+08 … 7.388e+08), the search''s best point 7.299e+08; the
     target phi_e_deg 46.7 lies inside the 95 % interval of the final point''s mean
-    over 78 seeds, 45.9 … 47.9; the final point''s 78 seeds scatter by sd 4.37 in
-    phi_e_deg: a search point''s mean is within the tolerance of its noise with 20
-    seeds (--search-replicas 20); 40 of the final point''s 78 loci have a shear point
-    above their preshear τ (shear_tau_above_preshear), which puts φe high; without
-    them φe 44.5'
+    over 78 seeds, 45.93 … 47.9 (± 0.99: within ± the tolerance 1); the final point''s
+    78 seeds scatter by sd 4.37 in phi_e_deg: a search point''s mean is within the
+    tolerance of its noise with 20 seeds (--search-replicas 20); 40 of the final point''s
+    78 loci have a shear point above their preshear τ (shear_tau_above_preshear),
+    which puts φe high; without them φe 44.5'

@@ -321,7 +321,11 @@ def test_stopping_the_caller_ends_its_task_processes(tmp_path, stop):
     of tasks ends the pool's processes too; before, SIGTERM left them running unsupervised."""
     script = tmp_path / "tasks.py"
     script.write_text(_SLEEPING_TASKS)
-    caller = subprocess.Popen([sys.executable, str(script), str(tmp_path)], start_new_session=True)
+    # faulthandler: should the caller hang, SIGABRT makes it print every thread's stack (seen once
+    # in CI, 2026-12-24, SIGINT, not reproduced in 105 tries here), so the failure names where
+    stderr = tmp_path / "caller.err"
+    caller = subprocess.Popen([sys.executable, str(script), str(tmp_path)], start_new_session=True,
+                              env={**os.environ, "PYTHONFAULTHANDLER": "1"}, stderr=stderr.open("w"))
     pids = []
     try:
         deadline = time.monotonic() + 120
@@ -330,7 +334,13 @@ def test_stopping_the_caller_ends_its_task_processes(tmp_path, stop):
             pids = [int(p.read_text()) for p in tmp_path.glob("*.pid") if p.read_text()]
         assert len(pids) == 2, "the two tasks never started"
         caller.send_signal(stop)  # to the caller only, not to its process group
-        assert caller.wait(timeout=60) != 0
+        try:
+            code = caller.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            caller.send_signal(signal.SIGABRT)
+            caller.wait(timeout=10)
+            pytest.fail(f"the caller did not end within 60 s of {stop.name}; its threads:\n{stderr.read_text()}")
+        assert code != 0
         alive = pids
         for _ in range(100):
             alive = [pid for pid in pids if _running(pid)]

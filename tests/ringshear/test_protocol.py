@@ -321,8 +321,8 @@ def test_stopping_the_caller_ends_its_task_processes(tmp_path, stop):
     of tasks ends the pool's processes too; before, SIGTERM left them running unsupervised."""
     script = tmp_path / "tasks.py"
     script.write_text(_SLEEPING_TASKS)
-    # faulthandler: should the caller hang, SIGABRT makes it print every thread's stack (seen once
-    # in CI, 2026-12-24, SIGINT, not reproduced in 105 tries here), so the failure names where
+    # faulthandler: should the caller hang, SIGABRT makes it print every thread's stack, so the
+    # failure names where (it showed run_tasks in an untimed as_completed wait, 2026-12-24)
     stderr = tmp_path / "caller.err"
     caller = subprocess.Popen([sys.executable, str(script), str(tmp_path)], start_new_session=True,
                               env={**os.environ, "PYTHONFAULTHANDLER": "1"}, stderr=stderr.open("w"))

@@ -324,8 +324,9 @@ def test_stopping_the_caller_ends_its_task_processes(tmp_path, stop):
     # faulthandler: should the caller hang, SIGABRT makes it print every thread's stack, so the
     # failure names where (it showed run_tasks in an untimed as_completed wait, 2026-12-24)
     stderr = tmp_path / "caller.err"
-    caller = subprocess.Popen([sys.executable, str(script), str(tmp_path)], start_new_session=True,
-                              env={**os.environ, "PYTHONFAULTHANDLER": "1"}, stderr=stderr.open("w"))
+    with stderr.open("w") as caller_stderr:  # the child holds its own copy of the descriptor
+        caller = subprocess.Popen([sys.executable, str(script), str(tmp_path)], start_new_session=True,
+                                  env={**os.environ, "PYTHONFAULTHANDLER": "1"}, stderr=caller_stderr)
     pids = []
     try:
         deadline = time.monotonic() + 120

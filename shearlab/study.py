@@ -517,10 +517,15 @@ def card_physics(material: Material) -> dict:
 
 def error_estimate_for(fidelity: Fidelity, material: Material | str | None = None,
                        search: Path | None = None) -> str:
-    """What ``shearlab run`` states as its fidelity's error: the committed study that has
-    this rung, preferring one of a card with the same physics (``card_physics``: a card
-    shipped under another name is still that material), then one of the same name, then
-    the first by path; or that none exists."""
+    """What ``shearlab run`` states as its fidelity's error: the committed studies that have
+    this rung, those of a card with the same physics (``card_physics``: a card shipped under
+    another name is still that material) before those of the same name, before any other; or
+    that none exists.
+
+    Studies against the same finest rung measure the same error: of them the one with the
+    most runs of that reference is quoted (then the first by path). Studies against different
+    references measure different errors (a sector against the whole cell, and its speed and
+    time step against a finer sector), so each is quoted, the costliest reference first."""
     search = search or STUDY_DIR
     name = material if isinstance(material, str) or material is None else material.name
     physics = None if isinstance(material, str) or material is None else card_physics(material)
@@ -532,10 +537,23 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
             continue
         if fidelity.name in data.get("rungs", {}):
             same_physics = physics is not None and data.get("physics") == physics
-            found.append((not same_physics, data.get("material") != name, str(path), data))
+            found.append(((not same_physics, data.get("material") != name), str(path), data))
     if not found:
         return "none measured yet for this fidelity (shearlab study has not been run)"
-    *_, path, data = min(found, key=lambda f: f[:3])
+    match = min(f[0] for f in found)
+    by_reference: dict[str, tuple] = {}
+    for _, path, data in (f for f in found if f[0] == match):
+        finest = data["rungs"].get(data["finest"], {})
+        support = (finest.get("replicas") or 0, finest.get("wall_time_s") or 0.0)
+        best = by_reference.get(data["finest"])
+        if best is None or support[0] > best[0][0]:  # paths come sorted: ties keep the first
+            by_reference[data["finest"]] = (support, path, data)
+    quoted = sorted(by_reference.values(), key=lambda b: -b[0][1])
+    return "; ".join(_study_clause(fidelity, path, data) for _, path, data in quoted)
+
+
+def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:
+    """One study's measure of ``fidelity``'s error (or that the rung is its reference)."""
     path = shown_path(path)
     rung = data["rungs"][fidelity.name]
     if fidelity.name == data["finest"]:

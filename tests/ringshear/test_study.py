@@ -157,6 +157,31 @@ def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
     assert "(copper-ore-8mc," in error_estimate_for(quick, stiffer, search=tmp_path)  # then the name
 
 
+
+def test_a_run_quotes_the_best_study_of_each_reference(tmp_path):
+    """Of two studies against the same finest rung the one with more runs of it is quoted;
+    a study against another reference measures another error and is quoted too, the
+    costliest reference first."""
+    def study(folder, finest, finest_runs, finest_time_s, error):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "error_estimates.json").write_text(json.dumps({
+            "material": "ore", "finest": finest, "rungs": {
+                "standard-sector": {"replicas": 3, "wall_time_s": 2000, "phi_lin_deg_error": error},
+                finest: {"replicas": finest_runs, "wall_time_s": finest_time_s}}}))
+
+    sector = Fidelity.load("standard-sector")
+    study("a-two-standard-runs", "standard", 2, 12000, -3.0)
+    study("b-three-standard-runs", "standard", 3, 13000, -1.6)
+    text = error_estimate_for(sector, "ore", search=tmp_path)
+    assert "b-three-standard-runs" in text and "-1.6°" in text and "a-two-standard-runs" not in text and "; " not in text
+    study("c-fine-sector", "fine-sector", 2, 20000, +0.4)
+    text = error_estimate_for(sector, "ore", search=tmp_path)
+    fine, standard = text.split("; ")
+    assert fine.startswith("against fine-sector in") and "c-fine-sector" in fine and "+0.4°" in fine
+    assert standard.startswith("against standard in") and "b-three-standard-runs" in standard
+    # the reference rung itself is the finest of its one study
+    assert error_estimate_for(Fidelity.load("fine-sector"), "ore", search=tmp_path).startswith("the finest rung of")
+
 @pytest.mark.slow
 def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_path, monkeypatch):
     card = tmp_path / "test-grains.yaml"

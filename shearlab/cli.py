@@ -26,6 +26,7 @@ from shearlab.chute_cli import chute_command  # noqa: E402
 from shearlab.material_cli import validate_command  # noqa: E402
 from shearlab.report.cli_evaluate import evaluate_command  # noqa: E402
 from shearlab.run_cli import run_command  # noqa: E402
+from shearlab.status_cli import status_command  # noqa: E402
 from shearlab.study_cli import study_command  # noqa: E402
 
 app.command("run")(run_command)
@@ -34,3 +35,4 @@ app.command("evaluate")(evaluate_command)
 app.command("study")(study_command)
 app.command("calibrate")(calibrate_command)
 app.command("chute")(chute_command)
+app.command("status")(status_command)

@@ -1,0 +1,116 @@
+"""``shearlab status``: where the runs below a folder stand, read from their files.
+
+A run folder is one holding ``run.json`` (finished) or ``checkpoint.pkl`` (interrupted or
+still running): the folders of ``shearlab run``, ``chute``, and the runs inside a study, a
+calibration or a flow function. For an unfinished ring-shear run the checkpoint tells the
+stages finished out of the test's plan, the stage it is inside and for how long, and the run
+time so far; for a chute run the samples done. The checkpoint's age says whether a process
+is still saving it: a running stage saves at least every ``run.CHECKPOINT_EVERY_S`` (5 min),
+except shear points sent to other processes, which save as each point finishes.
+
+Nothing is written and no run is touched; a checkpoint that cannot be read is listed as
+such, not raised.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from shearlab.errors import InputError
+
+__all__ = ["run_status", "status_lines"]
+
+COLUMNS = ["folder", "state", "stages_done", "stages", "stage", "stage_wall_s", "wall_time_s", "saved_s_ago",
+           "note"]
+
+
+def run_status(*folders: str | Path, now: float | None = None) -> pd.DataFrame:
+    """One row per run folder below ``folders`` (see the module docstring), sorted by path:
+    ``state`` is ``finished``, ``unfinished`` or ``unreadable``; times in seconds."""
+    now = time.time() if now is None else now
+    rows = []
+    for top in map(Path, folders):
+        if not top.is_dir():
+            raise InputError(f"{top}: not a folder: allowed a folder of runs (a run, study, calibration or "
+                             f"flow-function output folder)")
+        found = {p.parent for name in ("run.json", "checkpoint.pkl") for p in top.rglob(name)}
+        rows += [_folder_row(folder, now) for folder in sorted(found)]
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def _folder_row(folder: Path, now: float) -> dict:
+    row = dict.fromkeys(COLUMNS)
+    row["folder"], row["note"] = str(folder), ""
+    facts_path, checkpoint = folder / "run.json", folder / "checkpoint.pkl"
+    if facts_path.exists():
+        row["state"] = "finished"
+        try:
+            facts = json.loads(facts_path.read_text())
+            row["wall_time_s"] = facts.get("wall_time_s")
+            stages = facts.get("stages")
+            if isinstance(stages, list):
+                row["stages_done"] = row["stages"] = len(stages)
+        except (OSError, ValueError):
+            row["note"] = "run.json unreadable"
+        return row
+    row["saved_s_ago"] = now - checkpoint.stat().st_mtime
+    try:
+        with open(checkpoint, "rb") as handle:
+            state = pickle.load(handle)
+    except Exception as error:  # noqa: BLE001 - any unreadable pickle is a row, not a stop
+        row["state"] = "unreadable"
+        row["note"] = f"checkpoint.pkl: {type(error).__name__}: {error}"
+        return row
+    row["state"] = "unfinished"
+    if "plan" in state:  # a ring-shear test (shearlab.run)
+        plan, done = state["plan"], {r.label for r in state["results"]}
+        row["stages"], row["stages_done"] = len(plan), sum(label in done for label in plan)
+        partial = state.get("partial") or (state.get("point_partial") or {}).get("loop")
+        if partial:
+            row["stage"], row["stage_wall_s"] = partial.get("label"), partial.get("wall_time_s")
+        else:  # between stages, or its shear points out on other processes
+            row["stage"] = next((f"next: {label}" for label in plan if label not in done), None)
+        row["wall_time_s"] = state.get("elapsed_s")
+    elif "sample" in state:  # a chute run (shearlab.chute)
+        row["stage"] = f"sample {state['sample']}"
+        row["wall_time_s"] = state.get("wall_s")
+    return row
+
+
+def status_lines(table: pd.DataFrame) -> list[str]:
+    """The table as the command prints it: a line per run, then the counts."""
+    lines = []
+    for r in table.itertuples():
+        if r.state == "finished":
+            took = f", {r.wall_time_s:.0f} s" if pd.notna(r.wall_time_s) else ""
+            lines.append(f"{r.folder}: finished{took}" + (f" ({r.note})" if r.note else ""))
+            continue
+        saved = f"checkpoint saved {_ago(r.saved_s_ago)} ago"
+        if r.state == "unreadable":
+            lines.append(f"{r.folder}: {r.note}; {saved}")
+            continue
+        where = ""
+        if pd.notna(r.stages):
+            where = f" stages {r.stages_done:.0f} of {r.stages:.0f} done"
+        if isinstance(r.stage, str):
+            into = f", {r.stage_wall_s:.0f} s into it" if pd.notna(r.stage_wall_s) else ""
+            where += f"{',' if where else ''} {'' if r.stage.startswith('next:') else 'in '}{r.stage}{into}"
+        so_far = f", {r.wall_time_s:.0f} s of run time so far" if pd.notna(r.wall_time_s) else ""
+        lines.append(f"{r.folder}: unfinished:{where}{so_far}; {saved}")
+    counts = table.state.value_counts()
+    lines.append(", ".join(f"{counts.get(s, 0)} {s}" for s in ("finished", "unfinished", "unreadable")
+                           if counts.get(s, 0) or s != "unreadable") + f" of {len(table)} run{'' if len(table) == 1 else 's'}")
+    return lines
+
+
+def _ago(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"

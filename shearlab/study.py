@@ -525,7 +525,8 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
     Studies against the same finest rung measure the same error: of them the one with the
     most runs of that reference is quoted (then the first by path). Studies against different
     references measure different errors (a sector against the whole cell, and its speed and
-    time step against a finer sector), so each is quoted, the costliest reference first."""
+    time step against a finer sector), so each is quoted, the costliest reference first. A
+    rung that is the reference of a study is said to be so only where no study measured it."""
     search = search or STUDY_DIR
     name = material if isinstance(material, str) or material is None else material.name
     physics = None if isinstance(material, str) or material is None else card_physics(material)
@@ -549,6 +550,8 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
         if best is None or support[0] > best[0][0]:  # paths come sorted: ties keep the first
             by_reference[data["finest"]] = (support, path, data)
     quoted = sorted(by_reference.values(), key=lambda b: -b[0][1])
+    measured = [q for q in quoted if q[2]["finest"] != fidelity.name]
+    quoted = measured or quoted[:1]  # "the reference of X" only where no study measured it
     return "; ".join(_study_clause(fidelity, path, data) for _, path, data in quoted)
 
 

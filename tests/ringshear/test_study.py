@@ -179,8 +179,16 @@ def test_a_run_quotes_the_best_study_of_each_reference(tmp_path):
     fine, standard = text.split("; ")
     assert fine.startswith("against fine-sector in") and "c-fine-sector" in fine and "+0.4°" in fine
     assert standard.startswith("against standard in") and "b-three-standard-runs" in standard
-    # the reference rung itself is the finest of its one study
-    assert error_estimate_for(Fidelity.load("fine-sector"), "ore", search=tmp_path).startswith("the finest rung of")
+    # the reference rung itself is the finest of its one study, until a study measures it
+    fine_sector = Fidelity.load("fine-sector")
+    assert error_estimate_for(fine_sector, "ore", search=tmp_path).startswith("the finest rung of")
+    (tmp_path / "d-fine").mkdir()
+    (tmp_path / "d-fine" / "error_estimates.json").write_text(json.dumps({
+        "material": "ore", "finest": "fine", "rungs": {
+            "fine-sector": {"replicas": 2, "wall_time_s": 20000, "phi_lin_deg_error": -0.3},
+            "fine": {"replicas": 1, "wall_time_s": 60000}}}))
+    text = error_estimate_for(fine_sector, "ore", search=tmp_path)
+    assert text.startswith("against fine in") and "-0.3°" in text and "; " not in text
 
 @pytest.mark.slow
 def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_path, monkeypatch):

@@ -4,7 +4,8 @@ A run folder is one holding ``run.json`` (finished) or ``checkpoint.pkl`` (inter
 still running): the folders of ``shearlab run``, ``chute``, and the runs inside a study, a
 calibration or a flow function. For an unfinished ring-shear run the checkpoint tells the
 stages finished out of the test's plan, the stage it is inside and for how long, and the run
-time so far; for a chute run the samples done. The checkpoint's age says whether a process
+time so far (for a preshear or shear stage, how far it has sheared of the protocol's limit);
+for a chute run the samples done. The checkpoint's age says whether a process
 is still saving it: a running stage saves at least every ``run.CHECKPOINT_EVERY_S`` (5 min),
 except shear points sent to other processes, which save as each point finishes.
 
@@ -73,6 +74,7 @@ def _folder_row(folder: Path, now: float) -> dict:
         partial = state.get("partial") or (state.get("point_partial") or {}).get("loop")
         if partial:
             row["stage"], row["stage_wall_s"] = partial.get("label"), partial.get("wall_time_s")
+            row["note"] = _sheared(partial, state.get("identity"))
         else:  # between stages, or its shear points out on other processes
             row["stage"] = next((f"next: {label}" for label in plan if label not in done), None)
         row["wall_time_s"] = state.get("elapsed_s")
@@ -80,6 +82,23 @@ def _folder_row(folder: Path, now: float) -> dict:
         row["stage"] = f"sample {state['sample']}"
         row["wall_time_s"] = state.get("wall_s")
     return row
+
+
+def _sheared(partial: dict, identity) -> str:
+    """How far a shearing stage has moved the base (of at most the protocol's limit), or ""."""
+    frames = [f for f in partial.get("frames") or [] if "shear_displacement_mm" in getattr(f, "columns", ())]
+    if not frames:
+        return ""
+    start = partial.get("start", frames[0].shear_displacement_mm.iloc[0])
+    moved = float(frames[-1].shear_displacement_mm.iloc[-1] - start)
+    if moved <= 0.0:  # a consolidation or unload: the base stands still
+        return ""
+    kind = str(partial.get("label", "")).split("-")[0]
+    try:  # the test's stage options, as the checkpoint's identity holds them
+        limit = json.loads(identity)[0]["stage_options"][kind]["max_displacement_mm"]
+    except (TypeError, ValueError, KeyError, IndexError):
+        limit = None
+    return f"sheared {moved:.1f} mm" + (f" of at most {limit:g}" if limit is not None else "")
 
 
 def status_lines(table: pd.DataFrame) -> list[str]:
@@ -99,6 +118,7 @@ def status_lines(table: pd.DataFrame) -> list[str]:
             where = f" stages {r.stages_done:.0f} of {r.stages:.0f} done"
         if isinstance(r.stage, str):
             into = f", {r.stage_wall_s:.0f} s into it" if pd.notna(r.stage_wall_s) else ""
+            into += f", {r.note}" if r.note else ""
             where += f"{',' if where else ''} {'' if r.stage.startswith('next:') else 'in '}{r.stage}{into}"
         so_far = f", {r.wall_time_s:.0f} s of run time so far" if pd.notna(r.wall_time_s) else ""
         lines.append(f"{r.folder}: unfinished:{where}{so_far}; {saved}")

@@ -8,6 +8,7 @@ import os
 import pickle
 import shutil
 
+import pandas as pd
 from typer.testing import CliRunner
 
 from shearlab.cli import app
@@ -25,7 +26,10 @@ def test_status_tells_finished_from_unfinished_runs(finished_run, tmp_path):
     inside = checkpoint_through_consolidation(run_dir, study / "quick" / "seed-3")
     with open(inside / CHECKPOINT, "rb") as handle:
         state = pickle.load(handle)
-    state["partial"] = {"label": "preshear-0", "wall_time_s": 42.0, "steps": 1000, "frames": [], "start": 0.0}
+    preshear = pd.read_csv(run_dir / "records" / "preshear-0.csv")  # as the stage's loop holds it
+    half = preshear.iloc[: len(preshear) // 2]
+    start = float(preshear.shear_displacement_mm.iloc[0])
+    state["partial"] = {"label": "preshear-0", "wall_time_s": 42.0, "steps": 1000, "frames": [half], "start": start}
     with open(inside / CHECKPOINT, "wb") as handle:
         pickle.dump(state, handle)
     broken = study / "quick" / "seed-4"
@@ -51,7 +55,11 @@ def test_status_tells_finished_from_unfinished_runs(finished_run, tmp_path):
     lines = status_lines(table)
     assert lines[0].endswith(f"seed-1: finished, {facts['wall_time_s']:.0f} s")
     assert f"stages 2 of {plan} done, next: preshear-0," in lines[1] and lines[1].endswith("checkpoint saved 10 min ago")
-    assert f"stages 2 of {plan} done, in preshear-0, 42 s into it" in lines[2]
+    moved = half.shear_displacement_mm.iloc[-1] - start
+    limit = result.test.stage_options["preshear"]["max_displacement_mm"]
+    assert moved > 0.1 and third.note == f"sheared {moved:.1f} mm of at most {limit:g}"
+    assert f"stages 2 of {plan} done, in preshear-0, 42 s into it, {third.note}," in lines[2]
+    assert second.note == ""  # between stages: nothing sheared to tell
     assert lines[-1] == "1 finished, 2 unfinished, 1 unreadable of 4 runs"
 
 

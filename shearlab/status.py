@@ -5,9 +5,10 @@ still running): the folders of ``shearlab run``, ``chute``, and the runs inside 
 calibration or a flow function. For an unfinished ring-shear run the checkpoint tells the
 stages finished out of the test's plan, the stage it is inside and for how long, and the run
 time so far (for a preshear or shear stage, how far it has sheared of the protocol's limit);
-for a chute run the samples done. The checkpoint's age says whether a process
-is still saving it: a running stage saves at least every ``run.CHECKPOINT_EVERY_S`` (5 min),
-except shear points sent to other processes, which save as each point finishes.
+for a chute run the samples done. The checkpoint's age says whether a process is still
+saving it: a running stage saves at the end of its first chunk (a preshear window, half a
+millimetre of a shear) that ends ``run.CHECKPOINT_EVERY_S`` (5 min) or more after the last
+save; shear points sent to other processes save as each point finishes.
 
 Nothing is written and no run is touched; a checkpoint that cannot be read is listed as
 such, not raised.

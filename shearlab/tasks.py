@@ -142,13 +142,7 @@ def run_tasks(function: Callable[[Any], Any], payloads: dict[Hashable, Any] | It
         with _sigterm_as_exit():
             try:
                 futures = {pool.submit(function, payload): key for key, payload in items}
-                pending = set(futures)
-                while pending:
-                    # never an untimed wait: a signal that lands on one of the pool's threads
-                    # only sets Python's flag, and the main thread sees it when it next wakes
-                    # (measured: SIGINT left a caller waiting > 60 s in CI, 2026-12-24)
-                    done, pending = cf.wait(pending, timeout=0.25, return_when=cf.FIRST_COMPLETED)
-                    yield from _collect(futures, done, failures)
+                yield from _collect(futures, cf.as_completed(futures), failures)
             except BaseException:  # SIGTERM, Ctrl-C, the caller's error or close(): no orphans
                 _terminate(pool)
                 raise

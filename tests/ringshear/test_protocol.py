@@ -300,9 +300,13 @@ def test_task_runner_delivers_finished_tasks_before_the_failure():
 
 
 _SLEEPING_TASKS = """
-import os, sys, time
+import os, signal, sys, time
 from pathlib import Path
 from shearlab.tasks import run_tasks
+
+# Ctrl-C as a terminal gives it: a process started in the background of a script (`cmd &`,
+# as CI may launch the suite) inherits SIGINT ignored, and Python then installs no handler
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 def sleep_long(path):
     Path(path).write_text(str(os.getpid()))
@@ -322,7 +326,8 @@ def test_stopping_the_caller_ends_its_task_processes(tmp_path, stop):
     script = tmp_path / "tasks.py"
     script.write_text(_SLEEPING_TASKS)
     # faulthandler: should the caller hang, SIGABRT makes it print every thread's stack, so the
-    # failure names where (it showed run_tasks in an untimed as_completed wait, 2026-12-24)
+    # failure names where (it showed the caller waiting for its tasks, SIGINT ignored: the suite
+    # had been launched in the background, 2026-12-24)
     stderr = tmp_path / "caller.err"
     with stderr.open("w") as caller_stderr:  # the child holds its own copy of the descriptor
         caller = subprocess.Popen([sys.executable, str(script), str(tmp_path)], start_new_session=True,

@@ -24,6 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from shearlab.errors import InputError
+from shearlab.run import CHECKPOINT
 
 __all__ = ["run_status", "status_lines"]
 
@@ -40,7 +41,7 @@ def run_status(*folders: str | Path, now: float | None = None) -> pd.DataFrame:
         if not top.is_dir():
             raise InputError(f"{top}: not a folder: allowed a folder of runs (a run, study, calibration or "
                              f"flow-function output folder)")
-        found = {p.parent for name in ("run.json", "checkpoint.pkl") for p in top.rglob(name)}
+        found = {p.parent for name in ("run.json", CHECKPOINT) for p in top.rglob(name)}
         rows += [_folder_row(folder, now) for folder in sorted(found)]
     return pd.DataFrame(rows, columns=COLUMNS)
 
@@ -48,7 +49,7 @@ def run_status(*folders: str | Path, now: float | None = None) -> pd.DataFrame:
 def _folder_row(folder: Path, now: float) -> dict:
     row = dict.fromkeys(COLUMNS)
     row["folder"], row["note"] = str(folder), ""
-    facts_path, checkpoint = folder / "run.json", folder / "checkpoint.pkl"
+    facts_path, checkpoint = folder / "run.json", folder / CHECKPOINT
     if facts_path.exists():
         row["state"] = "finished"
         try:
@@ -66,7 +67,7 @@ def _folder_row(folder: Path, now: float) -> dict:
             state = pickle.load(handle)
     except Exception as error:  # noqa: BLE001 - any unreadable pickle is a row, not a stop
         row["state"] = "unreadable"
-        row["note"] = f"checkpoint.pkl: {type(error).__name__}: {error}"
+        row["note"] = f"{CHECKPOINT}: {type(error).__name__}: {error}"
         return row
     row["state"] = "unfinished"
     if "plan" in state:  # a ring-shear test (shearlab.run)

@@ -15,6 +15,20 @@ on τc and σc). σ1 and ffc are tabulated but do not decide: ffc inherits σc's
 is set by the preshear point. The finest rung always qualifies, so there is always an
 answer; it is only as good as the finest rung is, which the table shows by its spread.
 
+The rule judges the means, and a mean of a few seeds moves by about the seed scatter. So each
+rung also gets a **verdict at 95 %** on every deciding output (:func:`decide`): *inside* where
+the error's two-sided 95 % interval (Welch's t on the two rungs' replicas: ``error ± t·se``,
+``se`` as tabulated, degrees of freedom from :func:`shearlab.analysis.replicas.welch_dof`) lies
+within the tolerance, *outside* where it lies beyond it, *undecided* where it straddles it,
+and *no spread* where a rung has one run. With the verdict comes the number of seeds a rung
+(the same on both) that would decide an undecided output if the means and spreads stayed as
+measured: the smallest ``n`` with ``1.96·sqrt((s_rung² + s_finest²)/n) < | |error| - tolerance |``
+(the large-sample interval; a rung of one run borrows the other's spread). The rung's verdict
+is *outside* if any deciding output is, *inside* if all are, else *undecided* (its seeds the
+most any of its outputs needs). The verdict qualifies the recommendation, it does not change
+it: the user asked for the cheapest rung inside the tolerances, and ``study.md`` says beside
+it whether its replicas show that.
+
 Outputs in ``out``: ``<rung>/seed-<k>/`` (each task's run folder, with ``task.json`` once
 finished: a restarted study never recomputes a finished task), ``study_runs.csv`` (one row
 per task), ``study.csv`` (one row per rung), ``study.md`` (the table), ``study.png``
@@ -53,7 +67,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
+from shearlab.analysis.replicas import welch_dof
 from shearlab.errors import InputError, SimulationError
 from shearlab.fidelity import Fidelity
 from shearlab.material import Material
@@ -75,6 +91,8 @@ STAGE_GROUPS = ("fill", "consolidate", "preshear", "points")
 # study.md gives a stress's error in kPa, not relative, where the finest rung's value is
 # within this of zero (a cohesionless material's τc and σc); the decision is unchanged
 NEAR_ZERO_KPA = 1.0
+CONFIDENCE = 0.95  # of the verdict's interval on an error (two-sided)
+Z_LARGE_SAMPLE = 1.959964  # the normal quantile of CONFIDENCE, for the seeds that would decide
 ADOPTED = "adopted.json"  # in a task folder: the run folder it was adopted from
 
 
@@ -374,10 +392,63 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
                 ok = bool(np.isfinite(error) and abs(error) <= tolerances.of(output))
                 row[f"{output}_ok"] = ok
                 inside &= ok or name == names[-1]
+                verdict, seeds = ("", math.nan) if name == names[-1] else \
+                    decide(values, finest_values, kind, reference, tolerances.of(output))
+                row[f"{output}_verdict"], row[f"{output}_seeds_to_decide"] = verdict, seeds
         # a rung whose runs a guard stops is not one to recommend, whatever its others give
         row["within_tolerance"] = inside and (stopped == 0 or name == names[-1])
+        row["verdict"], row["seeds_to_decide"] = ("", math.nan) if name == names[-1] else _rung_verdict(row)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def decide(values: pd.Series, finest_values: pd.Series, kind: str, reference: float,
+           tolerance: float) -> tuple[str, float]:
+    """The verdict at ``CONFIDENCE`` on one output's error ``mean(values) - mean(finest)``
+    (relative to ``reference`` for a ``"relative"`` output) against ``tolerance``: "inside",
+    "outside", "undecided" or "no spread" (a rung of one run), and the seeds a rung that would
+    decide it (NaN where decided or unknown); see the module docstring."""
+    scale = abs(reference) if kind == "relative" else 1.0  # spreads in the error's unit
+    if len(values) == 0 or len(finest_values) == 0 or not (np.isfinite(scale) and scale > 0.0):
+        return "", math.nan
+    error = (values.mean() - finest_values.mean()) / scale
+    var_rung = values.var(ddof=1) / scale**2 if len(values) >= 2 else math.nan
+    var_finest = finest_values.var(ddof=1) / scale**2 if len(finest_values) >= 2 else math.nan
+    margin = abs(abs(error) - tolerance)
+    borrowed = (var_rung if math.isfinite(var_rung) else var_finest) + \
+        (var_finest if math.isfinite(var_finest) else var_rung)
+    seeds = float(math.ceil(Z_LARGE_SAMPLE**2 * borrowed / margin**2)) \
+        if math.isfinite(borrowed) and margin > 0.0 else math.nan
+    if not (math.isfinite(var_rung) and math.isfinite(var_finest)):
+        return "no spread", seeds
+    share_rung, share_finest = var_rung / len(values), var_finest / len(finest_values)
+    half = 0.0
+    if share_rung + share_finest > 0.0:
+        dof = welch_dof(share_rung, len(values), share_finest, len(finest_values))
+        half = float(stats.t.ppf(0.5 + CONFIDENCE / 2.0, dof)) * math.sqrt(share_rung + share_finest)
+    if abs(error) + half <= tolerance:
+        return "inside", math.nan
+    if abs(error) - half > tolerance:
+        return "outside", math.nan
+    return "undecided", seeds
+
+
+def _rung_verdict(row: dict) -> tuple[str, float]:
+    """A rung's verdict from its deciding outputs' (see the module docstring), and the seeds
+    a rung that would decide it: where a mean lies outside the tolerance, the fewest that
+    would show one such output outside; where all lie inside, the most any output needs."""
+    verdicts = {o: row.get(f"{o}_verdict", "") for o, (_, _, decides) in OUTPUTS.items() if decides}
+    if "outside" in verdicts.values():
+        return "outside", math.nan
+    if verdicts and all(v == "inside" for v in verdicts.values()):
+        return "inside", math.nan
+    undecided = "no spread" if "no spread" in verdicts.values() else "undecided"
+    seeds = {o: row[f"{o}_seeds_to_decide"] for o, v in verdicts.items() if v in ("undecided", "no spread")}
+    out_by_mean = [n for o, n in seeds.items() if not row.get(f"{o}_ok", True) and math.isfinite(n)]
+    if out_by_mean:
+        return undecided, min(out_by_mean)
+    known = [n for n in seeds.values() if math.isfinite(n)]
+    return undecided, max(known) if known else math.nan
 
 
 def _error_se(values: pd.Series, finest_values: pd.Series, kind: str, reference: float) -> float:
@@ -415,14 +486,37 @@ def _error_text(output: str, error, se, finest=None, difference=None) -> str | N
     return text
 
 
+def verdict_text(row) -> str:
+    """A rung's verdict as ``study.md`` and a run's report state it: the word, the outputs it
+    rests on and, where undecided, the seeds a rung that would decide it."""
+    verdict = row.get("verdict", "")
+    if not isinstance(verdict, str) or not verdict:
+        return "reference"
+    if verdict == "inside":
+        return "inside"
+    deciding = [o for o, (_, _, decides) in OUTPUTS.items() if decides]
+    label = {o: OUTPUTS[o][0].split(" ")[0] for o in deciding}
+    if verdict == "outside":
+        return "outside on " + ", ".join(label[o] for o in deciding if row.get(f"{o}_verdict") == "outside")
+    open_ = [o for o in deciding if row.get(f"{o}_verdict") in ("undecided", "no spread")]
+    out_by_mean = [o for o in open_ if not row.get(f"{o}_ok", True)]
+    text = f"{verdict}: " + (f"outside by its mean on {', '.join(label[o] for o in out_by_mean)}" if out_by_mean
+                             else "inside by its means")
+    seeds = _finite(row.get("seeds_to_decide"))
+    if seeds is not None:
+        text += f"; ≈{seeds:.0f} seeds a rung would show it" if seeds <= 1000 else "; > 1000 seeds a rung would show it"
+    return text
+
+
 def _cell(value, digits=2) -> str:
     return "–" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.{digits}f}"
 
 
 def study_markdown(table: pd.DataFrame, recommended: str, finest: str, tolerances: Tolerances) -> str:
     lines = ["| fidelity | replicas | wall time [s] | particle-steps | " +
-             " | ".join(OUTPUTS[o][0] + " mean ± spread (error)" for o in OUTPUTS) + " | time: fill / consol. / preshear / points |",
-             "|" + "---|" * (5 + len(OUTPUTS))]
+             " | ".join(OUTPUTS[o][0] + " mean ± spread (error)" for o in OUTPUTS) +
+             f" | time: fill / consol. / preshear / points | at {100 * CONFIDENCE:.0f} % |",
+             "|" + "---|" * (6 + len(OUTPUTS))]
     reference = table[table.fidelity == finest].iloc[0]
     for _, r in table.iterrows():
         cells = []
@@ -434,7 +528,7 @@ def study_markdown(table: pd.DataFrame, recommended: str, finest: str, tolerance
         name = f"**{r.fidelity}**" if r.fidelity == recommended else r.fidelity
         runs = f"{r.replicas} ({int(r.stopped)} stopped)" if r.get("stopped", 0) else f"{r.replicas}"
         lines.append(f"| {name} | {runs} | {r.wall_time_s:.0f} | {r.particle_steps:.3g} | "
-                     + " | ".join(cells) + f" | {share} |")
+                     + " | ".join(cells) + f" | {share} | {verdict_text(r)} |")
     lines.append("")
     lines.append(f"Errors against `{finest}` (the finest rung); tolerances {tolerances.angle_deg:g}° on φlin "
                  f"and φe, {100 * tolerances.relative:g} % on τc and σc. Recommended (cheapest inside them): "
@@ -444,6 +538,18 @@ def study_markdown(table: pd.DataFrame, recommended: str, finest: str, tolerance
                  f"numerical guard stopped has no outputs; its rung's statistics are those of the others, "
                  f"its wall time (until the stop) is in the rung's mean, and a rung with a stopped run "
                  f"is not recommended.")
+    lines.append("")
+    lines.append(f"The recommendation judges the means. The last column judges them against their noise: "
+                 f"*inside* (or *outside*) where the error's {100 * CONFIDENCE:.0f} % interval (Welch's t "
+                 f"on both rungs' replicas) lies within (beyond) the tolerance on every deciding output (on "
+                 f"one), *undecided* where it straddles it, *no spread* where a rung has one run; and the "
+                 f"seeds a rung (the same on both) that would decide it if the means and spreads stayed "
+                 f"as measured.")
+    row = table[table.fidelity == recommended].iloc[0]
+    if recommended != finest and row.verdict != "inside":
+        lines.append("")
+        lines.append(f"**{recommended}** is inside the tolerances by its mean, not yet by its noise: "
+                     f"{verdict_text(row)}.")
     return "\n".join(lines)
 
 
@@ -465,7 +571,10 @@ def write_study(result: StudyResult) -> None:
             **{f"{o}_error_se": _finite(r[f"{o}_error_se"]) for o in OUTPUTS},
             **{f"{o}_error_abs": _finite(r[f"{o}_error_abs"]) for o in OUTPUTS},
             **{f"{o}_finest": _finite(finest_row[o]) for o in OUTPUTS},
-            **{f"{o}_spread": _finite(r[f"{o}_spread"]) for o in OUTPUTS}}
+            **{f"{o}_spread": _finite(r[f"{o}_spread"]) for o in OUTPUTS},
+            "verdict": r.get("verdict", ""), "verdict_text": verdict_text(r),
+            "seeds_to_decide": _finite(r.get("seeds_to_decide", math.nan)),
+            **{f"{o}_verdict": r.get(f"{o}_verdict", "") for o, (_, _, d) in OUTPUTS.items() if d}}
     (out / "error_estimates.json").write_text(json.dumps(estimates, indent=1))
     _plot(result, out / "study.png")
 
@@ -572,8 +681,10 @@ def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:
     test = data.get("test") or {}
     of = f", {test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
     stopped = f", {rung['stopped']} stopped by a guard" if rung.get("stopped") else ""
+    # error_estimates.json from before the verdict has none
+    verdict = f"; at {100 * CONFIDENCE:.0f} %: {rung['verdict_text']}" if rung.get("verdict_text") else ""
     return (f"against {data['finest']} in {path} ({data['material']}{of}, {rung['replicas']} replicas{stopped}): "
-            + ", ".join(parts))
+            + ", ".join(parts) + verdict)
 
 
 def shown_path(path) -> str:

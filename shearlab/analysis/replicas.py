@@ -48,7 +48,7 @@ from scipy import stats
 from shearlab.errors import InputError
 
 __all__ = ["OUTPUTS", "LackOfFit", "collect_replicas", "level_summary", "lack_of_fit",
-           "compare_levels"]
+           "compare_levels", "welch_dof"]
 
 #: The flow properties a replica table carries, with their units for reports.
 OUTPUTS = {"tau_c_kpa": "τc [kPa]", "phi_lin_deg": "φlin [°]", "phi_e_deg": "φe [°]",
@@ -225,6 +225,13 @@ def lack_of_fit(replicas: pd.DataFrame, output: str, degree: int = 1,
                      worst_residual_se=float(standardised[worst]), blocks=blocks)
 
 
+def welch_dof(share_a: float, n_a: int, share_b: float, n_b: int) -> float:
+    """Welch–Satterthwaite degrees of freedom of a difference of two means, from each side's
+    ``share = s²/n`` and its count: ``(a + b)² / (a²/(n_a - 1) + b²/(n_b - 1))`` (Welch 1947,
+    *Biometrika* 34, 28–35; the form ``scipy.stats.ttest_ind(equal_var=False)`` uses)."""
+    return (share_a + share_b) ** 2 / (share_a**2 / (n_a - 1) + share_b**2 / (n_b - 1))
+
+
 def compare_levels(first: pd.DataFrame, second: pd.DataFrame, output: str) -> pd.DataFrame:
     """``output`` of two materials' replicas at each shared σpre level: the means, their
     difference ``second - first``, Welch's t and two-sided p, and how the variance was
@@ -251,7 +258,7 @@ def compare_levels(first: pd.DataFrame, second: pd.DataFrame, output: str) -> pd
                 # Welch–Satterthwaite; a borrowed variance keeps its own side's dof
                 na = ra["n"] if ra["n"] >= 2 else rb["n"]
                 nb = rb["n"] if rb["n"] >= 2 else ra["n"]
-                row["dof"] = (sa + sb) ** 2 / (sa**2 / (na - 1) + sb**2 / (nb - 1))
+                row["dof"] = welch_dof(sa, na, sb, nb)
                 row["p_value"] = float(2.0 * stats.t.sf(abs(row["t"]), row["dof"]))
         rows.append(row)
     return pd.DataFrame(rows)

@@ -81,6 +81,92 @@ def test_errors_spread_and_the_cheapest_rung_inside_the_tolerances():
     assert recommend(strict, Tolerances(relative=0.05)) == "finest"
 
 
+def test_the_verdict_judges_each_error_against_its_noise_with_welchs_interval():
+    """decide(): inside / outside / undecided from the error's 95 % interval, checked against
+    scipy's Welch t-test interval (an independent implementation), and the seeds a rung that
+    would decide it against the large-sample formula."""
+    from scipy import stats
+
+    from shearlab.study import decide
+
+    rung, finest = pd.Series([44.0, 46.5, 45.2]), pd.Series([46.0, 47.0])
+    interval = stats.ttest_ind(rung, finest, equal_var=False).confidence_interval(0.95)
+    error = rung.mean() - finest.mean()
+    far = max(abs(interval.low), abs(interval.high))    # |error| + the interval's half width
+    assert decide(rung, finest, "absolute", 46.5, far + 1e-6) == ("inside", pytest.approx(np.nan, nan_ok=True))
+    verdict, seeds = decide(rung, finest, "absolute", 46.5, far - 1e-3)
+    margin = abs(abs(error) - (far - 1e-3))
+    assert verdict == "undecided"
+    assert seeds == np.ceil(1.959964**2 * (rung.var(ddof=1) + finest.var(ddof=1)) / margin**2)
+    # a tolerance below the whole interval: shown outside (rungs far apart, so that the
+    # interval does not straddle 0)
+    apart = rung - 10.0
+    low = stats.ttest_ind(apart, finest, equal_var=False).confidence_interval(0.95)
+    assert decide(apart, finest, "absolute", 46.5, min(abs(low.low), abs(low.high)) - 1e-6)[0] == "outside"
+    assert decide(apart, finest, "absolute", 46.5, min(abs(low.low), abs(low.high)) + 1e-3)[0] == "undecided"
+    # a relative output: the interval and spreads in units of the finest mean
+    tau, tau_finest = pd.Series([2.2, 2.3, 2.1]), pd.Series([2.0, 2.05])
+    rel = stats.ttest_ind(tau / tau_finest.mean(), tau_finest / tau_finest.mean(), equal_var=False)
+    high = max(abs(v) for v in rel.confidence_interval(0.95))
+    assert decide(tau, tau_finest, "relative", tau_finest.mean(), high + 1e-6)[0] == "inside"
+    assert decide(tau, tau_finest, "relative", tau_finest.mean(), high - 1e-4)[0] == "undecided"
+    # one run on a side: no spread, its seeds from the other side's spread
+    verdict, seeds = decide(rung, finest.iloc[:1], "absolute", 46.0, 0.5)
+    margin = abs(abs(rung.mean() - 46.0) - 0.5)
+    assert verdict == "no spread" and seeds == np.ceil(1.959964**2 * 2 * rung.var(ddof=1) / margin**2)
+    # identical replicas: no noise, the mean decides
+    assert decide(pd.Series([1.0, 1.0]), pd.Series([1.5, 1.5]), "absolute", 1.5, 1.0)[0] == "inside"
+    assert decide(pd.Series([1.0, 1.0]), pd.Series([2.5, 2.5]), "absolute", 2.5, 1.0)[0] == "outside"
+
+
+def test_a_rungs_verdict_and_the_seeds_that_would_decide_it_in_study_md(tmp_path):
+    from shearlab.study import StudyResult, study_markdown, verdict_text, write_study
+
+    same = dict(phi_lin_deg=37.0, tau_c_kpa=2.0, sigma_c_kpa=8.0)
+    runs = _runs({
+        # φe 2° low with a spread of 1°: undecided, outside by its mean
+        "coarse": [dict(t=1, phi_e_deg=42.0, **same), dict(t=1, phi_e_deg=43.0, **same),
+                   dict(t=1, phi_e_deg=44.0, **same)],
+        # φe 0.3° off with little scatter: shown inside on every deciding output
+        "middle": [dict(t=10, phi_e_deg=45.2, **same), dict(t=10, phi_e_deg=45.4, **same),
+                   dict(t=10, phi_e_deg=45.3, **same)],
+        "finest": [dict(t=100, phi_e_deg=45.0, **same), dict(t=100, phi_e_deg=45.1, **same),
+                   dict(t=100, phi_e_deg=44.9, **same)]})
+    table = summarise(runs, ["coarse", "middle", "finest"], Tolerances())
+    coarse, middle, finest = (table.iloc[i] for i in range(3))
+    assert coarse.phi_e_deg_verdict == "undecided" and coarse.tau_c_kpa_verdict == "inside"
+    assert coarse.verdict == "undecided" and coarse.seeds_to_decide == coarse.phi_e_deg_seeds_to_decide
+    # 1.96² (1² + 0.1²) / (2 - 1)² = 3.88: four seeds a rung would show φe outside
+    assert coarse.seeds_to_decide == 4
+    assert verdict_text(coarse) == "undecided: outside by its mean on φe; ≈4 seeds a rung would show it"
+    assert middle.verdict == "inside" and verdict_text(middle) == "inside" and verdict_text(finest) == "reference"
+    assert recommend(table, Tolerances()) == "middle"
+    text = study_markdown(table, "middle", "finest", Tolerances())
+    assert text.split("\n")[2].endswith("| undecided: outside by its mean on φe; ≈4 seeds a rung would show it |")
+    assert "not yet by its noise" not in text             # the recommended rung is shown inside
+    (tmp_path / "grains").mkdir()
+    write_study(StudyResult(runs, table, "middle", "finest", Tolerances(), tmp_path / "grains",
+                            facts={"material": "grains", "test": {}}))
+    written = json.loads((tmp_path / "grains" / "error_estimates.json").read_text())["rungs"]
+    assert written["coarse"]["verdict"] == "undecided" and written["coarse"]["seeds_to_decide"] == 4
+    assert written["coarse"]["phi_e_deg_verdict"] == "undecided" and written["middle"]["verdict_text"] == "inside"
+    from types import SimpleNamespace
+    quoted = error_estimate_for(SimpleNamespace(name="coarse"), "grains", search=tmp_path)
+    assert quoted.endswith("; at 95 %: undecided: outside by its mean on φe; ≈4 seeds a rung would show it")
+    # a rung inside by its means but not by its noise: study.md says so beside the recommendation
+    noisy = runs.copy()
+    noisy.loc[noisy.fidelity == "middle", "phi_e_deg"] = [44.0, 46.6, 45.3]
+    table = summarise(noisy, ["coarse", "middle", "finest"], Tolerances())
+    assert recommend(table, Tolerances()) == "middle" and table.iloc[1].verdict == "undecided"
+    assert "**middle** is inside the tolerances by its mean, not yet by its noise: undecided: inside by its means" \
+        in study_markdown(table, "middle", "finest", Tolerances())
+    # one shown outside decides the rung, whatever the others
+    far = runs.copy()
+    far.loc[far.fidelity == "coarse", "phi_lin_deg"] = [30.0, 30.1, 29.9]
+    coarse = summarise(far, ["coarse", "middle", "finest"], Tolerances()).iloc[0]
+    assert coarse.verdict == "outside" and verdict_text(coarse) == "outside on φlin" and np.isnan(coarse.seeds_to_decide)
+
+
 def test_a_run_a_guard_stops_is_a_result_of_its_rung_not_the_end_of_the_study(tmp_path, monkeypatch):
     import shearlab.run
     from shearlab.errors import SimulationError
@@ -129,6 +215,12 @@ def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
             "fine": {"replicas": 3, "wall_time_s": 9000, "phi_e_deg_spread": 0.4, "tau_c_kpa_spread": 0.3}}}))
     text = error_estimate_for(quick, "copper-ore-8mc", search=tmp_path)
     assert "against fine" in text and text.endswith("φe -0.8°") and "τc +12 % ± 5 %" in text and "a locus at σpre 38.7 kPa" in text
+    # a study with the verdict (error_estimates.json of today's studies) quotes it too
+    estimates = json.loads((tmp_path / "copper" / "error_estimates.json").read_text())
+    estimates["rungs"]["quick"]["verdict_text"] = "undecided: outside by its mean on τc; ≈9 seeds a rung would show it"
+    (tmp_path / "copper" / "error_estimates.json").write_text(json.dumps(estimates))
+    with_verdict = error_estimate_for(quick, "copper-ore-8mc", search=tmp_path)
+    assert with_verdict == text + "; at 95 %: undecided: outside by its mean on τc; ≈9 seeds a rung would show it"
     assert "finest rung" in error_estimate_for(Fidelity.load("fine"), "copper-ore-8mc", search=tmp_path)
     # a cohesionless finest τc: the difference in kPa, not a ratio to round-off
     (tmp_path / "dry").mkdir()
@@ -224,6 +316,8 @@ def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_p
         assert points[points.kind == "preshear"].sigma_kpa.iloc[0] == pytest.approx(10.0, rel=0.2)
     estimates = json.loads((out / "error_estimates.json").read_text())
     assert set(estimates["rungs"]) == {"fast", "slow"} and estimates["recommended"] in ("fast", "slow")
+    assert estimates["rungs"]["fast"]["verdict"] in ("inside", "outside", "undecided")
+    assert estimates["rungs"]["slow"]["verdict_text"] == "reference"
     assert (out / "study.png").stat().st_size > 10_000 and "Recommended" in (out / "study.md").read_text()
     stamps = {p: p.stat().st_mtime for p in out.glob("*/seed-*/task.json")}
     assert len(stamps) == 4

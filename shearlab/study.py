@@ -24,8 +24,9 @@ and *no spread* where a rung has one run. With the verdict comes the number of s
 (the same on both) that would decide an undecided output if the means and spreads stayed as
 measured: the smallest ``n`` with ``1.96·sqrt((s_rung² + s_finest²)/n) < | |error| - tolerance |``
 (the large-sample interval; a rung of one run borrows the other's spread). The rung's verdict
-is *outside* if any deciding output is, *inside* if all are, else *undecided* (its seeds the
-most any of its outputs needs). The verdict qualifies the recommendation, it does not change
+is *outside* if any deciding output is, *inside* if all are, else *undecided*; its seeds are
+the fewest that would show one output outside where a mean lies outside the tolerance, else
+the most that any output needs to be shown inside. The verdict qualifies the recommendation, it does not change
 it: the user asked for the cheapest rung inside the tolerances, and ``study.md`` says beside
 it whether its replicas show that.
 

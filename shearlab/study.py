@@ -23,7 +23,8 @@ within the tolerance, *outside* where it lies beyond it, *undecided* where it st
 and *no spread* where a rung has one run. With the verdict comes the number of seeds a rung
 (the same on both) that would decide an undecided output if the means and spreads stayed as
 measured: the smallest ``n`` with ``1.96·sqrt((s_rung² + s_finest²)/n) < | |error| - tolerance |``
-(the large-sample interval; a rung of one run borrows the other's spread). The rung's verdict
+(the large-sample interval; a rung of one run borrows the other's spread), and what the
+runs that both rungs lack for it would cost at their measured mean wall times. The rung's verdict
 is *outside* if any deciding output is, *inside* if all are, else *undecided*; its seeds are
 the fewest that would show one output outside where a mean lies outside the tolerance, else
 the most that any output needs to be shown inside. The verdict qualifies the recommendation, it does not change
@@ -399,6 +400,10 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
         # a rung whose runs a guard stops is not one to recommend, whatever its others give
         row["within_tolerance"] = inside and (stopped == 0 or name == names[-1])
         row["verdict"], row["seeds_to_decide"] = ("", math.nan) if name == names[-1] else _rung_verdict(row)
+        # what deciding it would cost: the runs both rungs lack, at their measured wall times
+        lacking = [(max(0.0, row["seeds_to_decide"] - len(g)), g.wall_time_s.mean()) for g in (group, finest)]
+        row["runs_to_decide"] = sum(n for n, _ in lacking)
+        row["time_to_decide_s"] = sum(n * t for n, t in lacking)
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -506,6 +511,10 @@ def verdict_text(row) -> str:
     seeds = _finite(row.get("seeds_to_decide"))
     if seeds is not None:
         text += f"; ≈{seeds:.0f} seeds a rung would show it" if seeds <= 1000 else "; > 1000 seeds a rung would show it"
+        more, cost = _finite(row.get("runs_to_decide")), _finite(row.get("time_to_decide_s"))
+        if seeds <= 1000 and more and cost is not None:
+            text += f" ({more:.0f} more runs, ≈{cost / 3600:.0f} h at their wall times)" if cost >= 3600 else \
+                f" ({more:.0f} more runs, ≈{cost / 60:.0f} min at their wall times)"
     return text
 
 
@@ -575,6 +584,8 @@ def write_study(result: StudyResult) -> None:
             **{f"{o}_spread": _finite(r[f"{o}_spread"]) for o in OUTPUTS},
             "verdict": r.get("verdict", ""), "verdict_text": verdict_text(r),
             "seeds_to_decide": _finite(r.get("seeds_to_decide", math.nan)),
+            "runs_to_decide": _finite(r.get("runs_to_decide", math.nan)),
+            "time_to_decide_s": _finite(r.get("time_to_decide_s", math.nan)),
             **{f"{o}_verdict": r.get(f"{o}_verdict", "") for o, (_, _, d) in OUTPUTS.items() if d}}
     (out / "error_estimates.json").write_text(json.dumps(estimates, indent=1))
     _plot(result, out / "study.png")

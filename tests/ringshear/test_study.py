@@ -138,21 +138,27 @@ def test_a_rungs_verdict_and_the_seeds_that_would_decide_it_in_study_md(tmp_path
     assert coarse.verdict == "undecided" and coarse.seeds_to_decide == coarse.phi_e_deg_seeds_to_decide
     # 1.96² (1² + 0.1²) / (2 - 1)² = 3.88: four seeds a rung would show φe outside
     assert coarse.seeds_to_decide == 4
-    assert verdict_text(coarse) == "undecided: outside by its mean on φe; ≈4 seeds a rung would show it"
+    # one more coarse run (1 s) and one more finest (100 s)
+    assert coarse.runs_to_decide == 2 and coarse.time_to_decide_s == pytest.approx(101.0)
+    assert verdict_text(coarse) == ("undecided: outside by its mean on φe; ≈4 seeds a rung would show it "
+                                    "(2 more runs, ≈2 min at their wall times)")
     assert middle.verdict == "inside" and verdict_text(middle) == "inside" and verdict_text(finest) == "reference"
     assert recommend(table, Tolerances()) == "middle"
     text = study_markdown(table, "middle", "finest", Tolerances())
-    assert text.split("\n")[2].endswith("| undecided: outside by its mean on φe; ≈4 seeds a rung would show it |")
+    assert text.split("\n")[2].endswith("| undecided: outside by its mean on φe; ≈4 seeds a rung would show it "
+                                        "(2 more runs, ≈2 min at their wall times) |")
     assert "not yet by its noise" not in text             # the recommended rung is shown inside
     (tmp_path / "grains").mkdir()
     write_study(StudyResult(runs, table, "middle", "finest", Tolerances(), tmp_path / "grains",
                             facts={"material": "grains", "test": {}}))
     written = json.loads((tmp_path / "grains" / "error_estimates.json").read_text())["rungs"]
     assert written["coarse"]["verdict"] == "undecided" and written["coarse"]["seeds_to_decide"] == 4
+    assert written["coarse"]["runs_to_decide"] == 2 and written["coarse"]["time_to_decide_s"] == pytest.approx(101.0)
     assert written["coarse"]["phi_e_deg_verdict"] == "undecided" and written["middle"]["verdict_text"] == "inside"
     from types import SimpleNamespace
     quoted = error_estimate_for(SimpleNamespace(name="coarse"), "grains", search=tmp_path)
-    assert quoted.endswith("; at 95 %: undecided: outside by its mean on φe; ≈4 seeds a rung would show it")
+    assert quoted.endswith("; at 95 %: undecided: outside by its mean on φe; ≈4 seeds a rung would show it "
+                           "(2 more runs, ≈2 min at their wall times)")
     # a rung inside by its means but not by its noise: study.md says so beside the recommendation
     noisy = runs.copy()
     noisy.loc[noisy.fidelity == "middle", "phi_e_deg"] = [44.0, 46.6, 45.3]

@@ -401,7 +401,9 @@ def summarise(runs: pd.DataFrame, names: list[str], tolerances: Tolerances) -> p
         row["within_tolerance"] = inside and (stopped == 0 or name == names[-1])
         row["verdict"], row["seeds_to_decide"] = ("", math.nan) if name == names[-1] else _rung_verdict(row)
         # what deciding it would cost: the runs both rungs lack, at their measured wall times
-        lacking = [(max(0.0, row["seeds_to_decide"] - len(g)), g.wall_time_s.mean()) for g in (group, finest)]
+        # (none where the verdict is decided or unknown: seeds_to_decide NaN)
+        seeds = row["seeds_to_decide"] if math.isfinite(row["seeds_to_decide"]) else 0.0
+        lacking = [(max(0.0, seeds - len(g)), g.wall_time_s.mean()) for g in (group, finest)]
         row["runs_to_decide"] = sum(n for n, _ in lacking)
         row["time_to_decide_s"] = sum(n * t for n, t in lacking)
         rows.append(row)

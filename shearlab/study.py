@@ -646,7 +646,8 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
     that none exists.
 
     Studies against the same finest rung measure the same error: of them the one with the
-    most runs of that reference is quoted (then the first by path). Studies against different
+    most runs of that reference is quoted, then the one that measured the most rungs against
+    it (a ladder before a pair that shares its reference runs), then the first by path. Studies against different
     references measure different errors (a sector against the whole cell, and its speed and
     time step against a finer sector), so each is quoted, the costliest reference first. A
     rung that is the reference of a study is said to be so only where no study measured it."""
@@ -668,14 +669,14 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
     by_reference: dict[str, tuple] = {}
     for _, path, data in (f for f in found if f[0] == match):
         finest = data["rungs"].get(data["finest"], {})
-        support = (finest.get("replicas") or 0, finest.get("wall_time_s") or 0.0)
+        support = (finest.get("replicas") or 0, len(data["rungs"]))
         best = by_reference.get(data["finest"])
-        if best is None or support[0] > best[0][0]:  # paths come sorted: ties keep the first
-            by_reference[data["finest"]] = (support, path, data)
-    quoted = sorted(by_reference.values(), key=lambda b: -b[0][1])
-    measured = [q for q in quoted if q[2]["finest"] != fidelity.name]
+        if best is None or support > best[0]:  # paths come sorted: ties keep the first
+            by_reference[data["finest"]] = (support, finest.get("wall_time_s") or 0.0, path, data)
+    quoted = sorted(by_reference.values(), key=lambda b: -b[1])  # the costliest reference first
+    measured = [q for q in quoted if q[3]["finest"] != fidelity.name]
     quoted = measured or quoted[:1]  # "the reference of X" only where no study measured it
-    return "; ".join(_study_clause(fidelity, path, data) for _, path, data in quoted)
+    return "; ".join(_study_clause(fidelity, path, data) for _, _, path, data in quoted)
 
 
 def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:

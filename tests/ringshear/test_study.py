@@ -288,6 +288,26 @@ def test_a_run_quotes_the_best_study_of_each_reference(tmp_path):
     text = error_estimate_for(fine_sector, "ore", search=tmp_path)
     assert text.startswith("against fine in") and "-0.3°" in text and "; " not in text
 
+
+def test_of_two_studies_sharing_their_reference_runs_the_ladder_is_quoted(tmp_path):
+    """A pair study that adopts a ladder's reference runs (the same replicas) ties with the
+    ladder on them; the study that measured more rungs against the reference is quoted, so
+    the reference rung is "the finest rung of" the ladder, whichever path sorts first."""
+    def study(folder, rungs):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "error_estimates.json").write_text(json.dumps({
+            "material": "ore", "finest": "standard", "rungs": {
+                **{r: {"replicas": 3, "wall_time_s": 2000, "phi_lin_deg_error": -1.0} for r in rungs},
+                "standard": {"replicas": 3, "wall_time_s": 13000, "phi_e_deg_spread": 2.3}}}))
+
+    study("a-pair", ["fine-sector"])
+    study("b-ladder", ["quick", "standard-sector", "standard-half"])
+    text = error_estimate_for(Fidelity.load("standard"), "ore", search=tmp_path)
+    assert text.startswith("the finest rung of") and "b-ladder" in text and "a-pair" not in text
+    # a rung only the pair measured is quoted from it
+    text = error_estimate_for(Fidelity.load("fine-sector"), "ore", search=tmp_path)
+    assert text.startswith("against standard in") and "a-pair" in text
+
 @pytest.mark.slow
 def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_path, monkeypatch):
     card = tmp_path / "test-grains.yaml"

@@ -94,12 +94,13 @@ def serial_twin(dispatcher, suffix: str = "_one_thread"):
 def fetch_add(typingctx, counters, index, value):
     """``counters[index] += value`` as one atomic operation; returns the old value.
 
-    The engine's dynamic schedule: each thread of a parallel loop takes the next chunk
-    of work from a shared counter until none is left, so a thread that is slowed down (a
-    shared host's other tenants, a heavier part of the bed) takes fewer chunks instead of
-    holding the others at the loop's end; with ``value`` 0 it reads a flag another thread
-    set. Numba's ``prange`` splits statically on the
-    OpenMP layer (``numba.set_parallel_chunksize`` did not change that here, measured)."""
+    The engine's dynamic schedule (``step.take_chunk``): each thread of a parallel loop
+    takes the next chunk of its own run of work, then of the others', from per-thread
+    counters until none is left, so a thread that is slowed down (a shared host's other
+    tenants, a heavier part of the bed) takes fewer chunks instead of holding the others at
+    the loop's end; with ``value`` 0 it reads a flag another thread set. Numba's ``prange``
+    splits statically on the OpenMP layer (``numba.set_parallel_chunksize`` did not change
+    that here, measured)."""
     def codegen(context, builder, signature, args):
         array_type = signature.args[0]
         array = context.make_array(array_type)(context, builder, args[0])

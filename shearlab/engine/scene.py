@@ -62,8 +62,9 @@ from shearlab.engine.walls import Wall
 from shearlab.errors import InputError, SimulationError
 
 _WALL_COLUMNS = ("fx_n", "fy_n", "fz_n", "torque_nm", "x_m", "y_m", "z_m", "angle_rad")
-# chunks of work per thread when a scene runs on more than one: the threads take them in turn,
-# so one slowed down (another tenant on a shared host, a denser part of the bed) takes fewer;
+# chunks of work per thread when a scene runs on more than one: each thread takes its own run
+# of them, then what the others left (step.take_chunk), so one slowed down (another tenant on
+# a shared host, a denser part of the bed) takes fewer;
 # more chunks balance finer, but each reaches past its own particles into the next (4 ran
 # 3-10 % faster on two threads than 1, 2 or 8, measured on the peer bed in one process)
 CHUNKS_PER_THREAD = 4
@@ -671,8 +672,9 @@ class Scene:
     def _chunk_bounds(self) -> np.ndarray:
         """Particle ranges of the chunks, balanced on particles plus pairs.
 
-        One chunk on one thread; ``CHUNKS_PER_THREAD`` per thread otherwise, taken by the
-        threads in turn (``jit.fetch_add``), so that a thread slowed down takes fewer."""
+        One chunk on one thread; ``CHUNKS_PER_THREAD`` per thread otherwise, each thread
+        taking its own run first and then the others' leftovers (``step.take_chunk``), so
+        that a thread slowed down takes fewer."""
         n = self.n
         chunks = self._chunk_count()
         cost = np.arange(n + 1, dtype=float) + 2.0 * self.start
@@ -822,7 +824,7 @@ class Scene:
                 or self.wall_acc.shape[:2] != (chunks, nw):
             self.chunk_stats = np.zeros((chunks, N_CHUNK_STATS))
             self.wall_acc = np.zeros((chunks, nw, 4))
-        # the two loops' chunk counters and each chunk's "pairs done" flag, a cache line apart
+        # each worker's two chunk counters and each chunk's "pairs done" flag, a cache line apart
         self.chunk_counter = np.zeros(chunk_counter_size(chunks), dtype=np.int64)
         most = int(np.diff(self.start).max()) if n else 0
         if getattr(self, "scratch", None) is None or self.scratch.shape[:2] != (chunks, most + 128):
@@ -879,6 +881,9 @@ class Scene:
             while done < n_steps:
                 if getattr(self, "chunk_window", None) is None or self.chunk_bounds.size - 1 != self._chunk_count():
                     self._rebuild()  # a scene saved before the chunk windows, or its thread count changed
+                if self.chunk_counter.size < chunk_counter_size(self.chunk_bounds.size - 1):
+                    # saved with the one shared counter: the counters are reset every step
+                    self.chunk_counter = np.zeros(chunk_counter_size(self.chunk_bounds.size - 1), dtype=np.int64)
                 steps, status, value = kernel(
                     self.pos, self.vel, self.omega, self.force, self.torque, self.radius,
                     self.inv_mass, self.inv_inertia, self.inv_rolling, self.row_of,

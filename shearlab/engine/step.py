@@ -7,11 +7,13 @@ half steps):
 1. pair forces at ``x(t)`` with the half-step velocities (in a sector periodic in the angle,
    a pair across a seam meets the partner's image turned by ±Θ), each chunk of particles writing
    into its own window of the force buffer (race-free; the windows are summed in a fixed
-   order, so a run depends on the thread count only through round-off). The threads take
-   the chunks in turn from a shared counter (``jit.fetch_add``): a dynamic schedule, so a
-   thread slowed down by the host or by a denser part of the bed takes fewer chunks, while
-   the result does not depend on which thread took which chunk;
-2. per particle (the same chunks, taken in turn again, in the same parallel region: a
+   order, so a run depends on the thread count only through round-off). Each thread owns a
+   contiguous run of chunks and takes them in order, then takes what is left of the others'
+   (``take_chunk``, counters advanced by ``jit.fetch_add``): a thread keeps its particles in
+   its core's cache from step to step, and one slowed down by the host or by a denser part
+   of the bed leaves chunks to the others, while the result does not depend on which thread
+   took which chunk;
+2. per particle (the same chunks, taken the same way, in the same parallel region: a
    chunk starts as soon as the pair chunks that reach its particles are done): sum the
    windows that hold the particle, add wall contacts and gravity, kick ``v += F/m dt``,
    drift ``x += v dt``; kinematic particles (bars, roughness) follow their wall rigidly;
@@ -77,14 +79,37 @@ N_CHUNK_STATS = 11
 # the buffer row particle i of the window would have at i = 0 (the window's first row minus
 # the chunk's first particle), so that particle i's row is ``row0 + i``
 WINDOW_REACH, WINDOW_ROW0 = range(2)
-# the chunk counter array: [0] the next pair chunk, [8] the next per-particle chunk, and from
-# CHUNK_DONE on, every 8th entry (a cache line each) chunk c's "pairs done" flag
-CHUNK_DONE = 16
+# the chunk counter array, one cache line (8 entries) per counter: worker w's next pair chunk
+# at 8 w, its next per-particle chunk at 8 (chunks + w), and chunk c's "pairs done" flag at
+# 8 (2 chunks + c) (there are at most as many workers as chunks)
 
 
 def chunk_counter_size(chunks: int) -> int:
-    """Entries of the chunk counter array for ``chunks`` chunks (see ``CHUNK_DONE``)."""
-    return CHUNK_DONE + 8 * chunks
+    """Entries of the chunk counter array for ``chunks`` chunks (see above)."""
+    return 8 * 3 * chunks
+
+
+@kernel
+def take_chunk(chunk_counter, base, worker, workers, n_chunks):
+    """The next chunk for ``worker``, or -1 when every chunk is taken.
+
+    Each worker owns a contiguous run of chunks (``worker * n_chunks // workers`` on) and
+    takes from it first, in order; when it is done it takes from the others' runs in turn
+    (a worker slowed down by the host leaves its last chunks to the others). Owning the same
+    particles every step keeps them in that core's cache: with one shared counter the chunks
+    went to the threads in the order they came free, so each step most of a chunk's
+    particles and its force window had last been written by the other core. The counters
+    are ``chunk_counter[base + 8 v]``, one per worker v."""
+    for d in range(workers):
+        v = worker + d
+        if v >= workers:
+            v -= workers
+        lo = v * n_chunks // workers
+        hi = (v + 1) * n_chunks // workers
+        c = lo + fetch_add(chunk_counter, base + 8 * v, 1)
+        if c < hi:
+            return c
+    return -1
 
 # wall servo columns: active (0/1), target compressive force (N), gain (m/s/N), max speed
 # (m/s), integral time (s; 0 = proportional only), integral of the force error (N s),
@@ -391,30 +416,33 @@ def advance_kernel(
         # particles (its own and the few before it), not for all of them: a thread that
         # runs out of pair chunks goes on with the first per-particle chunks while the other
         # finishes its last pair chunk, and a step has one fork and join instead of two.
-        chunk_counter[0] = 0
-        chunk_counter[8] = 0
+        part_base = 8 * n_chunks
+        done_base = 16 * n_chunks
+        for w in range(workers):
+            chunk_counter[8 * w] = 0
+            chunk_counter[part_base + 8 * w] = 0
         for c in range(n_chunks):
-            chunk_counter[CHUNK_DONE + 8 * c] = 0
-        for _worker in prange(workers):
+            chunk_counter[done_base + 8 * c] = 0
+        for worker in prange(workers):
             while True:
-                c = fetch_add(chunk_counter, 0, 1)
-                if c >= n_chunks:
+                c = take_chunk(chunk_counter, 0, worker, workers, n_chunks)
+                if c < 0:
                     break
                 pair_chunk(c, pos, vel, omega, radius, inv_mass, inv_rolling, row_of, start, partner,
                            shift, hist, in_contact, params, dt, periodic_length, sector_cs,
                            chunk_bounds, chunk_window, force_buffer, chunk_stats, scratch, scratch_index,
                            hertz, mepa, adhesive, tangential, rolling, periodic, sector, ledger)
-                fetch_add(chunk_counter, CHUNK_DONE + 8 * c, 1)  # release: its window is written
+                fetch_add(chunk_counter, done_base + 8 * c, 1)  # release: its window is written
             # a worker gets here only when every pair chunk has been taken by a running worker,
             # and a pair chunk never waits: the waits below always end
             while True:
-                c = fetch_add(chunk_counter, 8, 1)
-                if c >= n_chunks:
+                c = take_chunk(chunk_counter, part_base, worker, workers, n_chunks)
+                if c < 0:
                     break
                 first = chunk_bounds[c]
                 for b in range(c + 1):  # the chunks whose pairs read or write this chunk's particles
                     if chunk_window[b, WINDOW_REACH] > first:
-                        while fetch_add(chunk_counter, CHUNK_DONE + 8 * b, 0) == 0:
+                        while fetch_add(chunk_counter, done_base + 8 * b, 0) == 0:
                             pass
                 max_ratio = chunk_stats[c, C_MAX_RATIO]
                 contacts = chunk_stats[c, C_CONTACTS]

@@ -86,16 +86,42 @@ def test_same_seed_same_run():
 
 @two_threads
 def test_the_result_does_not_depend_on_which_thread_took_which_chunk():
-    """The threads take the chunks in turn (a dynamic schedule): one worker taking all of a
-    two-thread scene's chunks must give the two workers' run to the last bit."""
-    shared, alone = dense_bed(2), dense_bed(2)
+    """Each worker owns a run of chunks and takes what the others leave (``take_chunk``): one
+    worker taking all of a two-thread scene's chunks, and three workers on the two threads
+    (a thread runs two of them one after the other, so the first takes the second's chunks:
+    the path where a slowed-down worker's chunks go to another), must give the two workers'
+    run to the last bit."""
+    shared, alone, three = dense_bed(2), dense_bed(2), dense_bed(2)
     alone.workers = 1  # the same chunks and force-buffer windows, one thread takes them all
-    assert shared.chunk_bounds.size - 1 > 2
-    for scene in (shared, alone):
+    three.workers = 3
+    assert shared.chunk_bounds.size - 1 > 3
+    for scene in (shared, alone, three):
         scene.advance(1500)
     assert shared.contact_count() > 300
-    np.testing.assert_array_equal(alone.positions, shared.positions)
-    np.testing.assert_array_equal(alone.forces, shared.forces)
+    for other in (alone, three):
+        np.testing.assert_array_equal(other.positions, shared.positions)
+        np.testing.assert_array_equal(other.forces, shared.forces)
+
+
+def test_take_chunk_hands_out_every_chunk_once_own_run_first():
+    """``take_chunk`` on one thread, as the workers would call it in any order: each worker
+    gets its own run in order first, the chunks left are taken from the other runs, every
+    chunk exactly once, then -1."""
+    from shearlab.engine.step import chunk_counter_size, take_chunk
+
+    n_chunks, workers = 8, 3
+    counter = np.zeros(chunk_counter_size(n_chunks), dtype=np.int64)
+    runs = {0: [0, 1], 1: [2, 3, 4], 2: [5, 6, 7]}  # w * 8 // 3 ...
+    # worker 0 takes its run, then worker 2 takes one of its own; worker 0 goes on and
+    # takes the rest of worker 1's run and then of worker 2's
+    taken = [take_chunk(counter, 0, 0, workers, n_chunks) for _ in range(2)]
+    assert taken == runs[0]
+    assert take_chunk(counter, 0, 2, workers, n_chunks) == 5
+    taken += [take_chunk(counter, 0, 0, workers, n_chunks) for _ in range(5)]
+    assert taken == [0, 1, 2, 3, 4, 6, 7]
+    assert [take_chunk(counter, 0, w, workers, n_chunks) for w in (0, 1, 2)] == [-1, -1, -1]
+    # the per-particle counters (another base) are apart from the pair counters
+    assert take_chunk(counter, 8 * n_chunks, 1, workers, n_chunks) == 2
 
 
 @two_threads

@@ -201,3 +201,20 @@ def test_the_parallel_kernel_on_one_thread_steps_as_its_serial_twin(make, steps,
     scale = np.abs(twin.forces).max()
     np.testing.assert_allclose(parallel.forces, twin.forces, rtol=0, atol=1e-9 * scale)
     np.testing.assert_allclose(parallel.positions, twin.positions, rtol=0, atol=1e-12)
+
+
+@two_threads
+def test_a_scene_saved_with_the_shared_counter_runs_on():
+    """A checkpoint from before the owned chunk runs holds the old, shorter counter array
+    (16 + 8 chunks entries); its next advance gives it the new one and steps as a fresh
+    scene does, to the bit."""
+    import pickle
+
+    fresh = dense_bed(2)
+    saved = pickle.loads(pickle.dumps(fresh))
+    chunks = saved.chunk_bounds.size - 1
+    saved.chunk_counter = np.zeros(16 + 8 * chunks, dtype=np.int64)
+    for scene in (fresh, saved):
+        scene.advance(500)
+    assert saved.chunk_counter.size == fresh.chunk_counter.size
+    np.testing.assert_array_equal(saved.positions, fresh.positions)

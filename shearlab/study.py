@@ -647,10 +647,11 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
 
     Studies against the same finest rung measure the same error: of them the one with the
     most runs of that reference is quoted, then the one that measured the most rungs against
-    it (a ladder before a pair that shares its reference runs), then the first by path. Studies against different
-    references measure different errors (a sector against the whole cell, and its speed and
-    time step against a finer sector), so each is quoted, the costliest reference first. A
-    rung that is the reference of a study is said to be so only where no study measured it."""
+    it (a ladder before a pair that shares its reference runs), then the first by path.
+    Studies against different references measure different errors (a sector against the
+    whole cell, and its speed and time step against a finer sector), so each is quoted, the
+    costliest reference first. A rung that is the reference of a study is said to be so only
+    where no study measured it."""
     search = search or STUDY_DIR
     name = material if isinstance(material, str) or material is None else material.name
     physics = None if isinstance(material, str) or material is None else card_physics(material)

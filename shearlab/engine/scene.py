@@ -641,11 +641,16 @@ class Scene:
     def __setstate__(self, state: dict) -> None:
         """Unpickle, reading a scene saved before the per-particle wall lists: its history
         (slot ``i * n_walls + w``) is that of a list holding every wall for every particle,
-        which the next rebuild prunes; and one saved before the law's last slots (the plastic
+        which the next rebuild prunes; one saved with the one shared chunk counter: it gets
+        the per-worker counters; and one saved before the law's last slots (the plastic
         limit): they take their off value, 0."""
         self.__dict__.update(state)
         if "wall_start" not in state:
             self.wall_start, self.wall_partner = dense_wall_list(self.n, len(self.walls))
+        counter = state.get("chunk_counter")
+        if counter is not None and counter.size < chunk_counter_size(self.chunk_bounds.size - 1):
+            # saved with the one shared chunk counter: the counters are reset every step
+            self.chunk_counter = np.zeros(chunk_counter_size(self.chunk_bounds.size - 1), dtype=np.int64)
         if self.params.shape[1] < N_SLOTS:  # saved before a law slot was added: its default, 0
             self.params = np.hstack([self.params, np.zeros((self.params.shape[0], N_SLOTS - self.params.shape[1]))])
 
@@ -881,9 +886,6 @@ class Scene:
             while done < n_steps:
                 if getattr(self, "chunk_window", None) is None or self.chunk_bounds.size - 1 != self._chunk_count():
                     self._rebuild()  # a scene saved before the chunk windows, or its thread count changed
-                if self.chunk_counter.size < chunk_counter_size(self.chunk_bounds.size - 1):
-                    # saved with the one shared counter: the counters are reset every step
-                    self.chunk_counter = np.zeros(chunk_counter_size(self.chunk_bounds.size - 1), dtype=np.int64)
                 steps, status, value = kernel(
                     self.pos, self.vel, self.omega, self.force, self.torque, self.radius,
                     self.inv_mass, self.inv_inertia, self.inv_rolling, self.row_of,

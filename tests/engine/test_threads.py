@@ -210,10 +210,10 @@ def test_a_scene_saved_with_the_shared_counter_runs_on():
     scene does, to the bit."""
     import pickle
 
-    fresh = dense_bed(2)
-    saved = pickle.loads(pickle.dumps(fresh))
-    chunks = saved.chunk_bounds.size - 1
-    saved.chunk_counter = np.zeros(16 + 8 * chunks, dtype=np.int64)
+    fresh, old = dense_bed(2), dense_bed(2)
+    chunks = old.chunk_bounds.size - 1
+    old.chunk_counter = np.zeros(16 + 8 * chunks, dtype=np.int64)
+    saved = pickle.loads(pickle.dumps(old))
     for scene in (fresh, saved):
         scene.advance(500)
     assert saved.chunk_counter.size == fresh.chunk_counter.size

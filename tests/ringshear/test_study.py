@@ -308,6 +308,7 @@ def test_of_two_studies_sharing_their_reference_runs_the_ladder_is_quoted(tmp_pa
     text = error_estimate_for(Fidelity.load("fine-sector"), "ore", search=tmp_path)
     assert text.startswith("against standard in") and "a-pair" in text
 
+
 @pytest.mark.slow
 def test_study_command_runs_the_ladder_and_never_recomputes_a_finished_run(tmp_path, monkeypatch):
     card = tmp_path / "test-grains.yaml"

@@ -92,6 +92,15 @@ class EvaluationOptions:
             if not ok:
                 raise InputError(f"evaluation option {name} = {getattr(self, name)!r} (allowed: {allowed})")
 
+    def interval_words(self) -> str:
+        """How the confidence intervals were drawn, for a report's header (the seed is the
+        intervals' random draws', not a DEM run's)."""
+        if self.ci_method == "none":
+            return "not computed"
+        draws = ("Monte-Carlo draws for the derived properties" if self.ci_method == "parametric"
+                 else f"{self.n_resamples} resamples")
+        return f"{self.ci_method}, {self.ci_level:.0%}, {draws}, random seed {self.seed}"
+
     def conventions(self) -> dict:
         """The conventions used, in words and as option values (for the JSON and the report)."""
         return {
@@ -107,6 +116,8 @@ class EvaluationOptions:
             "ci_method": self.ci_method,
             "ci_level": self.ci_level,
             "seed": self.seed,
+            "n_resamples": self.n_resamples,
+            "ci": self.interval_words(),
             "curved_model": self.curved_model,
             "r2_threshold": self.r2_threshold,
             "standard_range": list(self.standard_range),
@@ -149,6 +160,12 @@ class LocusEvaluation:
     @property
     def label(self) -> str:
         return self.data.label
+
+    @property
+    def title(self) -> str:
+        """The label as a heading: ``locus 38.7 kPa``, but a label that names itself a locus
+        (a protocol's test name, "yield locus (points from one saved preshear)") as it is."""
+        return self.label if "locus" in self.label.lower() else f"locus {self.label}"
 
     @property
     def sigma_pre_kpa(self) -> float:

@@ -171,7 +171,7 @@ def plot_locus_detail(ax, locus: LocusEvaluation, colour: str) -> None:
     ax.set_xlabel(SIGMA_LABEL)
     ax.set_ylabel(TAU_LABEL)
     # a long label (a run's test name) wraps instead of running off the page
-    label = "\n".join(textwrap.wrap(f"locus {locus.label}", 48))
+    label = "\n".join(textwrap.wrap(locus.title, 48))
     ax.set_title(f"{label} ($\\sigma_{{pre}}$ = {locus.sigma_pre_kpa:.3g} kPa)", fontsize=9)
     text = (f"$\\tau_c$ = {locus.tau_c_kpa:.3g} kPa,  $\\varphi_{{lin}}$ = {locus.phi_lin_deg:.1f}°\n"
             f"$\\sigma_c$ = {locus.sigma_c_kpa:.3g} kPa,  $\\sigma_1$ = {locus.sigma_1_kpa:.3g} kPa\n"
@@ -245,7 +245,7 @@ def plot_flow_function(ax, evaluation: ShearTestEvaluation, *, reference: ShearT
             lo, hi = locus.ci["sigma_c_kpa"]
             yerr = [[max(locus.sigma_c_kpa - lo, 0.0)], [max(hi - locus.sigma_c_kpa, 0.0)]]
         ax.errorbar([locus.sigma_1_kpa], [locus.sigma_c_kpa], xerr=xerr, yerr=yerr, fmt="o", ms=6,
-                    color=locus_colour(i), capsize=2.5, lw=0.9, zorder=5, label=f"locus {locus.label}")
+                    color=locus_colour(i), capsize=2.5, lw=0.9, zorder=5, label=locus.title)
     if reference is not None:
         ax.plot(reference.flow_function.sigma_1_kpa, reference.flow_function.sigma_c_kpa, "D", ms=5, mfc="none",
                 mec="0.2", label="reference")

@@ -259,17 +259,17 @@ def _property_tables(layout: _Layout, evaluation: ShearTestEvaluation) -> None:
     level = next((l.ci.level for l in loci if l.ci is not None), evaluation.options.ci_level)
     for start in range(0, len(loci), _LOCI_PER_TABLE):
         chunk = loci[start:start + _LOCI_PER_TABLE]
-        header = ["property"] + [f"locus {l.label}" for l in chunk]
+        header = ["property"] + [l.title for l in chunk]
         widths = [0.40] + [0.60 / len(chunk)] * len(chunk)
         rows = [[name] + [fn(l) for l in chunk] for name, fn in _PROPERTY_ROWS]
         layout.table(header, rows, col_widths=widths, name="summary")
         rows = [[f"{name}, {level:.0%} interval"] + [_interval(l.ci, key, fmt) for l in chunk]
                 for name, key, fmt in _CI_ROWS]
         layout.table(["confidence interval (" + (loci[0].ci.method if loci[0].ci else "n/a") + ")"]
-                     + [f"locus {l.label}" for l in chunk], rows, col_widths=widths, name="summary")
+                     + [l.title for l in chunk], rows, col_widths=widths, name="summary")
         if any(l.curved is not None for l in chunk):
             rows = [[name] + [fn(l.curved) if l.curved is not None else "n/a" for l in chunk] for name, fn in _WS_ROWS]
-            layout.table(["curved locus (Warren Spring)"] + [f"locus {l.label}" + _ws_mark(l.curved) for l in chunk],
+            layout.table(["curved locus (Warren Spring)"] + [l.title + _ws_mark(l.curved) for l in chunk],
                          rows, col_widths=widths, name="summary")
 
 
@@ -307,7 +307,7 @@ def _summary_pages(layout: _Layout, evaluation: ShearTestEvaluation, *, material
         ("sigma_c", conventions["sigma_c"]),
         ("sigma_1, sigma_2", conventions["sigma_1"]),
         ("phi_sf", conventions["phi_sf"]),
-        ("confidence intervals", f"{conventions['ci_method']}, {conventions['ci_level']:.0%}, seed {conventions['seed']}"),
+        ("confidence intervals", conventions["ci"]),
     ]
     layout.block(block)
     layout.heading("Flow properties per yield locus", size=11)

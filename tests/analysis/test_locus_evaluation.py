@@ -198,3 +198,19 @@ def test_lab_csv_reads_and_evaluates():
         assert l.phi_e_deg > l.phi_lin_deg
         assert 1.0 < l.ffc < 10.0
         assert l.r2 > 0.99
+
+
+def test_a_locus_heading_names_the_locus_once():
+    by_stress = evaluate_locus(LocusData("38.7 kPa", 10.0, 6.0, (2.5, 5.0, 7.5), (2.5, 4.0, 5.5)), FAST)
+    by_test = evaluate_locus(LocusData("yield locus (points from one saved preshear)", 10.0, 6.0,
+                                       (2.5, 5.0, 7.5), (2.5, 4.0, 5.5)), FAST)
+    assert by_stress.title == "locus 38.7 kPa"
+    assert by_test.title == "yield locus (points from one saved preshear)"
+
+
+def test_the_interval_conventions_say_what_the_seed_draws():
+    assert EvaluationOptions().conventions()["ci"] == (
+        "parametric, 95%, Monte-Carlo draws for the derived properties, random seed 0")
+    boot = EvaluationOptions(ci_method="bootstrap", n_resamples=500, seed=7, ci_level=0.9)
+    assert boot.conventions()["ci"] == "bootstrap, 90%, 500 resamples, random seed 7"
+    assert EvaluationOptions(ci_method="none").conventions()["ci"] == "not computed"

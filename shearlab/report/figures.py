@@ -7,6 +7,7 @@ Each function returns a new :class:`matplotlib.figure.Figure`; the caller saves 
 from __future__ import annotations
 
 import math
+import re
 import textwrap
 from typing import Sequence
 
@@ -370,22 +371,61 @@ def plot_records(axes, records: pd.DataFrame) -> None:
     if "sigma_kpa" in records.columns:
         panels.append(("sigma_kpa", SIGMA_LABEL))
     stages = list(dict.fromkeys(records["stage"].astype(str))) if "stage" in records.columns else [None]
-    stage_colour = {s: locus_colour(i) for i, s in enumerate(stages)}
+    styles = stage_styles(stages)
     groups = list(records.groupby("locus", sort=False)) if "locus" in records.columns else [(None, records)]
     for k, (column, label) in enumerate(panels):
         ax = axes[k]
         for locus, part in groups:
             if "stage" in records.columns:
                 for stage, chunk in part.groupby(part["stage"].astype(str), sort=False):
-                    ax.plot(chunk[x_column], chunk[column], lw=0.8, color=stage_colour[stage],
-                            label=stage if (k == 0 and locus == groups[0][0]) else None)
+                    colour, dashes, legend = styles[stage]
+                    ax.plot(chunk[x_column], chunk[column], lw=0.8, color=colour, ls=dashes,
+                            label=legend if (k == 0 and locus == groups[0][0]) else None)
             else:
                 ax.plot(part[x_column], part[column], lw=0.8, color="k")
         ax.set_ylabel(label)
         ax.set_xlabel(x_label)
     axes[0].set_title("Stage records: shear stress" + (" and normal stress" if len(panels) > 1 else ""))
     if "stage" in records.columns:
-        axes[0].legend(loc="best", frameon=False, ncol=min(4, len(stages)))
+        entries = sum(legend is not None for _, _, legend in styles.values())
+        axes[0].legend(loc="best", frameon=False, ncol=min(4, entries), fontsize=7)
+
+
+_STAGE_KIND = re.compile(r"^(preshear|shear|unload)(?:-(\d+))?$")
+
+
+def stage_styles(stages: list[str]) -> dict[str, tuple[str, str, str | None]]:
+    """Colour, line style and legend entry (None: no entry of its own) of each stage.
+
+    The ASTM sequence has 13 or more stages, more than a palette tells apart, so a stage is
+    styled by its kind: fill and consolidation in greys, every preshear in black under one
+    legend entry, shear point K in the K-th locus colour and the unloading before it in the
+    same colour, dashed, so that an unloading reads as its point's. Stages with other names
+    take the palette in order."""
+    point_colours = [c for c in _COLOURS if c != "#7f7f7f"]
+    styles: dict[str, tuple[str, str, str | None]] = {}
+    preshear_named = unload_named = False
+    others = 0
+    for stage in stages:
+        match = _STAGE_KIND.match(stage or "")
+        if stage == "fill":
+            styles[stage] = ("0.65", "-", stage)
+        elif stage == "consolidate":
+            styles[stage] = ("0.4", "-", stage)
+        elif match and match.group(1) == "preshear":
+            styles[stage] = ("k", "-", None if preshear_named else "preshear")
+            preshear_named = True
+        elif match and match.group(2) is not None:
+            colour = point_colours[(int(match.group(2)) - 1) % len(point_colours)]
+            if match.group(1) == "shear":
+                styles[stage] = (colour, "-", stage)
+            else:
+                styles[stage] = (colour, "--", None if unload_named else "unload (dashed)")
+                unload_named = True
+        else:
+            styles[stage] = (locus_colour(others), "-", stage)
+            others += 1
+    return styles
 
 
 def figure_records(records: pd.DataFrame, *, size: tuple[float, float] = (7.5, 6.5)) -> Figure:

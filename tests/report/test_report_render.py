@@ -222,3 +222,23 @@ def test_every_table_cell_text_fits_its_cell(evaluation):
             cells = [c.get_text().get_text() for ax in fig.axes for t in ax.tables for c in t.get_celld().values()]
             assert any("\n" in c and "30.96 kPa" in c for c in cells)  # wrapped, nothing cut
     assert tables >= 4
+
+
+def test_stage_styles_tell_the_astm_sequence_apart():
+    from shearlab.report.figures import stage_styles
+    stages = ["fill", "consolidate", "preshear-0"]
+    for k in range(1, 6):
+        stages += [f"unload-{k}", f"shear-{k}", f"preshear-{k}"]
+    styles = stage_styles(stages)
+    shear_colours = [styles[f"shear-{k}"][0] for k in range(1, 6)]
+    assert len(set(shear_colours)) == 5  # 18 stages, yet every point its own colour
+    assert {styles[f"preshear-{k}"][0] for k in range(6)} == {"k"}
+    assert not set(shear_colours) & {styles["fill"][0], styles["consolidate"][0], "k"}
+    for k in range(1, 6):  # an unloading in its point's colour, dashed
+        assert styles[f"unload-{k}"][:2] == (styles[f"shear-{k}"][0], "--")
+    legend = [entry for _, _, entry in styles.values() if entry is not None]
+    assert len(legend) == len(set(legend)) == 9  # fill, consolidate, preshear, unload, 5 shears
+    # unnumbered or unknown stages take the palette in order, each its own entry
+    plain = stage_styles(["preshear", "shear", "relax"])
+    assert plain["preshear"][0] == "k" and plain["shear"][0] != plain["relax"][0]
+    assert [entry for _, _, entry in plain.values()] == ["preshear", "shear", "relax"]

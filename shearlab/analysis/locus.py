@@ -94,7 +94,7 @@ class EvaluationOptions:
 
     def interval_words(self) -> str:
         """How the confidence intervals were drawn, for a report's header (the seed is the
-        intervals' random draws', not a DEM run's)."""
+        intervals' own random draws, not a DEM run's)."""
         if self.ci_method == "none":
             return "not computed"
         draws = ("Monte-Carlo draws for the derived properties" if self.ci_method == "parametric"

@@ -206,8 +206,8 @@ def test_the_parallel_kernel_on_one_thread_steps_as_its_serial_twin(make, steps,
 @two_threads
 def test_a_scene_saved_with_the_shared_counter_runs_on():
     """A checkpoint from before the owned chunk runs holds the old, shorter counter array
-    (16 + 8 chunks entries); its next advance gives it the new one and steps as a fresh
-    scene does, to the bit."""
+    (16 + 8 chunks entries); unpickling gives it the new one (``Scene.__setstate__``) and it
+    steps as a fresh scene does, to the bit."""
     import pickle
 
     fresh, old = dense_bed(2), dense_bed(2)

@@ -40,6 +40,7 @@ from peers.bed import read_lammps_bed  # noqa: E402
 from peers.liggghts import PEER_BENCH_DIR, ensure_liggghts, run_liggghts_bed  # noqa: E402
 
 from shearlab.engine import ContactLaw, Scene, plane  # noqa: E402
+from shearlab.run import compile_target, processor_model  # noqa: E402
 
 BEDS = {4000: "bed_N4000.lmp", 16000: "bed_N16000xy.lmp"}
 ZLID = 0.15468
@@ -128,9 +129,11 @@ def main() -> None:
     max_threads = min(2, numba.config.NUMBA_NUM_THREADS)
     peer = not args.no_peer and ensure_liggghts(install=args.install_peer)
     results: dict = {"numba": numba.__version__, "threading_layer": None, "runs": [], "peer": [],
-                     "specialisation": {}, "memory": None}
+                     "specialisation": {}, "memory": None, "processor": processor_model(),
+                     "compiled_for": compile_target()}
     print(f"shearlab engine benchmark ({'quick' if args.quick else 'full'}); LIGGGHTS "
-          f"{'available' if peer else 'not run'}; up to {max_threads} threads")
+          f"{'available' if peer else 'not run'}; up to {max_threads} threads; "
+          f"{results['processor']}, compiled for {results['compiled_for']}")
 
     def median_run(runs: list[dict], key: str) -> dict:
         ordered = sorted(runs, key=lambda r: r[key])

@@ -166,6 +166,62 @@ def source_revision(package_dir: Path | None = None) -> str:
     return commit + (" +local changes" if changes else "")
 
 
+def processor_model(cpuinfo: Path = Path("/proc/cpuinfo")) -> str:
+    """The processor's model name (Linux ``/proc/cpuinfo``; elsewhere what ``platform``
+    knows, or ``unknown``)."""
+    try:
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+# instruction-set extensions that can change what the compiler emits for the engine's
+# arithmetic: fused multiply-add (measured to change the bits) and the vector widths
+RESULT_EXTENSIONS = ("avx512f", "avx2", "fma", "neon", "sve")
+
+
+def compile_target() -> str:
+    """What the engine's kernels are compiled for: the processor name LLVM targets and the
+    extensions of ``RESULT_EXTENSIONS`` it may use (Numba's defaults: the host's, unless
+    ``NUMBA_CPU_NAME`` / ``NUMBA_CPU_FEATURES`` say otherwise), e.g.
+    ``znver2 (avx2, fma)``.
+
+    The kernels are compiled with fastmath (``engine.jit``: contraction into fused
+    multiply-adds, reassociation), so the bits of a run depend on what the target allows.
+    Measured on one host (the peer bed's forces and positions after 3 300 steps): the same
+    bits with ``NUMBA_CPU_NAME`` znver2, znver3, haswell and x86-64-v3, all with FMA;
+    other bits without FMA (baseline x86-64, or haswell with ``-fma``, which agree with
+    each other: AVX2 against SSE2 did not change them). A DEM run amplifies such round-off
+    into another filling's result (the committed demo's φe was 61.1° on one kind of host
+    and 80.8° on another, from one source). A report names its target so that two reports
+    can be told apart."""
+    from llvmlite import binding
+
+    name = numba.config.CPU_NAME or binding.get_host_cpu_name()
+    if numba.config.CPU_FEATURES == "":
+        return f"{name} (the extensions of {name})"
+    if numba.config.CPU_FEATURES is not None:
+        flags = {f[1:] for f in numba.config.CPU_FEATURES.split(",") if f.startswith("+")}
+    else:
+        flags = {f for f, on in binding.get_host_cpu_features().items() if on}
+    used = [f for f in RESULT_EXTENSIONS if f in flags]
+    return f"{name} ({', '.join(used) if used else 'no ' + ', '.join(RESULT_EXTENSIONS[:3])})"
+
+
+def numpy_simd() -> str:
+    """The SIMD levels numpy dispatches its loops to on this host (``np.show_runtime``'s
+    "found" list, e.g. ``X86_V3``; AVX-512 hosts add ``X86_V4`` …), or ``unknown``."""
+    try:
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:
+        return "unknown"
+    found = [name for name in __cpu_dispatch__ if __cpu_features__.get(name)]
+    return " ".join(found) if found else "baseline"
+
+
 def inertial_number(velocity_m_s: float, sigma_pa: float, diameter_m: float, density: float) -> float:
     """``I = γ̇ d / sqrt(σ/ρp)`` with ``γ̇ = v / (10 d)``: the shear rate of a band about ten
     diameters thick (annular shear zones are a few to about ten diameters wide, GDR MiDi,
@@ -474,7 +530,8 @@ def _finish(test, material, sim_material, cell, fidelity, state, seed, jobs, wal
         "physics": scene.physics,
         "versions": {"shearlab": shearlab.__version__, "source": source_revision(),
                      "numba": numba.__version__, "numpy": np.__version__,
-                     "python": platform.python_version()},
+                     "python": platform.python_version(), "processor": processor_model(),
+                     "compiled for": compile_target(), "numpy simd": numpy_simd()},
         "error_estimate": error_estimate_for(fidelity, material),
         "note": note,
     }

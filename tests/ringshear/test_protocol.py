@@ -74,6 +74,11 @@ def test_small_locus_stages_and_outputs(finished_run, test_material):
     # the engine source it ran on: this checkout's commit (with or without local changes)
     head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
     assert facts["versions"]["source"].split(" ")[0] == head
+    # and the processor and compile target (two hosts' runs of one source differ by round-off)
+    from shearlab.run import compile_target, numpy_simd, processor_model
+    assert facts["versions"]["processor"] == processor_model()
+    assert facts["versions"]["compiled for"] == compile_target()
+    assert facts["versions"]["numpy simd"] == numpy_simd()
     # the card as run, in card units (calibrate runs changed copies of a card)
     assert facts["card_values"] == json.loads(json.dumps(test_material.to_dict()))
     assert Material.from_dict(facts["card_values"]).k_adh == test_material.k_adh
@@ -443,6 +448,46 @@ def test_source_revision_outside_a_checkout_is_unknown(tmp_path):
     assert source_revision(tmp_path) == "unknown"
     here = source_revision()
     assert here == "unknown" or len(here.split(" ")[0]) == 40
+
+
+def test_a_run_names_its_processor_and_compile_target(tmp_path, monkeypatch):
+    """The processor's model comes from /proc/cpuinfo's first "model name" line; the compile
+    target is Numba's processor name with the result-changing extensions it may use, the
+    host's by default and NUMBA_CPU_NAME / NUMBA_CPU_FEATURES when set."""
+    import numba
+    from llvmlite import binding
+
+    from shearlab.run import compile_target, processor_model
+
+    cpuinfo = tmp_path / "cpuinfo"
+    cpuinfo.write_text("processor\t: 0\nvendor_id\t: X\nmodel name\t: Example CPU 9000 @ 3.0GHz\n"
+                       "processor\t: 1\nmodel name\t: Example CPU 9000 @ 3.0GHz\n")
+    assert processor_model(cpuinfo) == "Example CPU 9000 @ 3.0GHz"
+    assert processor_model(tmp_path / "absent") != ""  # platform's answer, or 'unknown'
+
+    monkeypatch.setattr(numba.config, "CPU_NAME", None)
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", None)
+    host = compile_target()
+    assert host.startswith(binding.get_host_cpu_name() + " (")
+    has_fma = binding.get_host_cpu_features().get("fma", False)
+    assert ("fma" in host.split("(")[1]) == bool(has_fma)
+    monkeypatch.setattr(numba.config, "CPU_NAME", "haswell")
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", "+avx2,+fma,-avx512f,+sse4.2")
+    assert compile_target() == "haswell (avx2, fma)"
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", "-fma")
+    assert compile_target() == "haswell (no avx512f, avx2, fma)"
+    monkeypatch.setattr(numba.config, "CPU_FEATURES", "")
+    assert compile_target() == "haswell (the extensions of haswell)"
+
+    # numpy's dispatch levels, limited the way NPY_DISABLE_CPU_FEATURES limits them
+    import numpy._core._multiarray_umath as umath
+    from shearlab.run import numpy_simd
+
+    monkeypatch.setattr(umath, "__cpu_dispatch__", ["X86_V3", "X86_V4"])
+    monkeypatch.setattr(umath, "__cpu_features__", {"X86_V3": True, "X86_V4": False})
+    assert numpy_simd() == "X86_V3"
+    monkeypatch.setattr(umath, "__cpu_features__", {"X86_V3": False, "X86_V4": False})
+    assert numpy_simd() == "baseline"
 
 
 def test_inertial_number_of_a_ten_diameter_shear_band():

@@ -73,6 +73,7 @@ def run_command(
     from shearlab.fidelity import Fidelity
     from shearlab.material import Material
     from shearlab.protocol import load_protocol
+    from shearlab.study import error_estimate_for
     from shearlab.tasks import check_scheduler
 
     try:  # everything the run needs is read and checked before anything is compiled
@@ -92,6 +93,8 @@ def run_command(
     stresses = ", ".join(f"{locus.sigma_pre_kpa:g}" for locus in getattr(test, "loci", [test]))
     typer.echo(f"shearlab run: {material.name} | {test.name} ({test.mode}) at σ_pre = "
                f"{stresses} kPa | {fid.name} fidelity | out {out}")
+    # before the wait: how wrong this fidelity was measured to be, and what its runs cost
+    typer.echo(f"error estimate: {error_estimate_for(fid, material)}")
     try:
         with _StageProgress() as progress:
             result = test.run(material, fid.cell, fid, out=out, seed=seed, jobs=jobs, resume=resume,

@@ -515,9 +515,18 @@ def verdict_text(row) -> str:
         text += f"; ≈{seeds:.0f} seeds a rung would show it" if seeds <= 1000 else "; > 1000 seeds a rung would show it"
         more, cost = _finite(row.get("runs_to_decide")), _finite(row.get("time_to_decide_s"))
         if seeds <= 1000 and more and cost is not None:
-            text += f" ({more:.0f} more runs, ≈{cost / 3600:.0f} h at their wall times)" if cost >= 3600 else \
-                f" ({more:.0f} more runs, ≈{cost / 60:.0f} min at their wall times)"
+            text += f" ({more:.0f} more runs, ≈{duration_text(cost)} at their wall times)"
     return text
+
+
+def duration_text(seconds: float) -> str:
+    """A wall time as a reader takes it in: seconds below a minute, minutes below an hour,
+    hours (to a tenth below ten) above."""
+    if seconds < 60.0:
+        return f"{seconds:.0f} s"
+    if seconds < 3600.0:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h" if seconds < 36000.0 else f"{seconds / 3600:.0f} h"
 
 
 def _cell(value, digits=2) -> str:
@@ -651,7 +660,9 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
     Studies against different references measure different errors (a sector against the
     whole cell, and its speed and time step against a finer sector), so each is quoted, the
     costliest reference first. A rung that is the reference of a study is said to be so only
-    where no study measured it."""
+    where no study measured it. Each clause gives the mean wall time of a run of the rung and
+    of its reference as the study measured them (on the study's host and threads): the error
+    against its run time."""
     search = search or STUDY_DIR
     name = material if isinstance(material, str) or material is None else material.name
     physics = None if isinstance(material, str) or material is None else card_physics(material)
@@ -684,8 +695,12 @@ def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:
     """One study's measure of ``fidelity``'s error (or that the rung is its reference)."""
     path = shown_path(path)
     rung = data["rungs"][fidelity.name]
+    # what a run of the rung cost where the study ran it (its host, its threads): the error
+    # comes with its run time
+    wall = _finite(rung.get("wall_time_s"))
+    cost = f", {duration_text(wall)} a run" if wall else ""
     if fidelity.name == data["finest"]:
-        return (f"the finest rung of {path} (errors are measured against it); replica spread φe "
+        return (f"the finest rung of {path} (errors are measured against it{cost}); replica spread φe "
                 f"{_fmt(rung.get('phi_e_deg_spread'), '°')}, τc {_fmt(rung.get('tau_c_kpa_spread'), ' kPa')}")
     parts = []
     for output, (label, _, _) in OUTPUTS.items():
@@ -699,7 +714,9 @@ def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:
     stopped = f", {rung['stopped']} stopped by a guard" if rung.get("stopped") else ""
     # error_estimates.json from before the verdict has none
     verdict = f"; at {100 * CONFIDENCE:.0f} %: {rung['verdict_text']}" if rung.get("verdict_text") else ""
-    return (f"against {data['finest']} in {path} ({data['material']}{of}, {rung['replicas']} replicas{stopped}): "
+    finest_wall = _finite(data["rungs"].get(data["finest"], {}).get("wall_time_s"))
+    finest_cost = f" ({duration_text(finest_wall)} a run)" if finest_wall else ""
+    return (f"against {data['finest']}{finest_cost} in {path} ({data['material']}{of}, {rung['replicas']} replicas{stopped}{cost}): "
             + ", ".join(parts) + verdict)
 
 

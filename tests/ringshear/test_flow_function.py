@@ -62,6 +62,8 @@ def test_two_loci_give_a_flow_function_and_resume_reads_the_finished_ones(tmp_pa
     first = CliRunner().invoke(app, args)
     assert first.exit_code == 0, first.output
     assert "sigma_pre 5 kPa: phi_e" in first.output and "sigma_pre 10 kPa: phi_e" in first.output
+    # before the run, its fidelity's measured error (none for this one)
+    assert first.output.splitlines()[1] == "error estimate: none measured yet for this fidelity (shearlab study has not been run)"
     facts = json.loads((out / "run.json").read_text())
     assert [l["sigma_pre_kpa"] for l in facts["loci"]] == [5.0, 10.0] and all(l["evaluated"] for l in facts["loci"])
     points = pd.read_csv(out / "points.csv")

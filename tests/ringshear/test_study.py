@@ -201,6 +201,13 @@ def test_a_run_a_guard_stops_is_a_result_of_its_rung_not_the_end_of_the_study(tm
     assert recommend(without, Tolerances()) == "coarse"   # the same runs without the stop: coarse
 
 
+def test_durations_read_as_seconds_minutes_or_hours():
+    from shearlab.study import duration_text
+
+    assert [duration_text(t) for t in (0.4, 59.4, 60.0, 101.0, 3599.0, 3600.0, 15909.0, 35999.0, 178275.0)] == \
+        ["0 s", "59 s", "1 min", "2 min", "60 min", "1.0 h", "4.4 h", "10.0 h", "50 h"]
+
+
 def test_bad_tolerances_and_ladders_are_refused():
     with pytest.raises(InputError, match="tolerance-deg"):
         Tolerances(angle_deg=0.0)
@@ -221,13 +228,16 @@ def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
             "fine": {"replicas": 3, "wall_time_s": 9000, "phi_e_deg_spread": 0.4, "tau_c_kpa_spread": 0.3}}}))
     text = error_estimate_for(quick, "copper-ore-8mc", search=tmp_path)
     assert "against fine" in text and text.endswith("φe -0.8°") and "τc +12 % ± 5 %" in text and "a locus at σpre 38.7 kPa" in text
+    # the error against its run time: a run of the rung and of its reference, as the study measured them
+    assert text.startswith("against fine (2.5 h a run) in ") and "3 replicas, 3 min a run)" in text
     # a study with the verdict (error_estimates.json of today's studies) quotes it too
     estimates = json.loads((tmp_path / "copper" / "error_estimates.json").read_text())
     estimates["rungs"]["quick"]["verdict_text"] = "undecided: outside by its mean on τc; ≈9 seeds a rung would show it"
     (tmp_path / "copper" / "error_estimates.json").write_text(json.dumps(estimates))
     with_verdict = error_estimate_for(quick, "copper-ore-8mc", search=tmp_path)
     assert with_verdict == text + "; at 95 %: undecided: outside by its mean on τc; ≈9 seeds a rung would show it"
-    assert "finest rung" in error_estimate_for(Fidelity.load("fine"), "copper-ore-8mc", search=tmp_path)
+    assert "(errors are measured against it, 2.5 h a run)" in error_estimate_for(Fidelity.load("fine"), "copper-ore-8mc",
+                                                                                search=tmp_path)
     # a cohesionless finest τc: the difference in kPa, not a ratio to round-off
     (tmp_path / "dry").mkdir()
     (tmp_path / "dry" / "error_estimates.json").write_text(json.dumps({
@@ -236,7 +246,8 @@ def test_a_run_states_the_error_its_fidelity_was_measured_to_have(tmp_path):
             "tau_c_kpa_finest": -0.01, "phi_e_deg_error": -5.3}}}))
     dry = error_estimate_for(quick, "dry-ore", search=tmp_path)
     assert "τc +1.27 kPa against ≈ 0" in dry and "15100 %" not in dry and "φe -5.3°" in dry
-    assert "5 replicas, 2 stopped by a guard" in dry and "stopped" not in text
+    assert "5 replicas, 2 stopped by a guard, 3 min a run)" in dry and "stopped" not in text
+    assert dry.startswith("against fine in ")  # a study without its reference's wall time says none
     # a card is known by its physics before its name: the same card shipped under another
     # name quotes its own study, not that of the name it shares a prefix with
     from shearlab.material import Material
@@ -275,8 +286,8 @@ def test_a_run_quotes_the_best_study_of_each_reference(tmp_path):
     study("c-fine-sector", "fine-sector", 2, 20000, +0.4)
     text = error_estimate_for(sector, "ore", search=tmp_path)
     fine, standard = text.split("; ")
-    assert fine.startswith("against fine-sector in") and "c-fine-sector" in fine and "+0.4°" in fine
-    assert standard.startswith("against standard in") and "b-three-standard-runs" in standard
+    assert fine.startswith("against fine-sector (5.6 h a run) in") and "c-fine-sector" in fine and "+0.4°" in fine
+    assert standard.startswith("against standard (3.6 h a run) in") and "b-three-standard-runs" in standard
     # the reference rung itself is the finest of its one study, until a study measures it
     fine_sector = Fidelity.load("fine-sector")
     assert error_estimate_for(fine_sector, "ore", search=tmp_path).startswith("the finest rung of")
@@ -286,7 +297,7 @@ def test_a_run_quotes_the_best_study_of_each_reference(tmp_path):
             "fine-sector": {"replicas": 2, "wall_time_s": 20000, "phi_lin_deg_error": -0.3},
             "fine": {"replicas": 1, "wall_time_s": 60000}}}))
     text = error_estimate_for(fine_sector, "ore", search=tmp_path)
-    assert text.startswith("against fine in") and "-0.3°" in text and "; " not in text
+    assert text.startswith("against fine (17 h a run) in") and "-0.3°" in text and "; " not in text
 
 
 def test_of_two_studies_sharing_their_reference_runs_the_ladder_is_quoted(tmp_path):
@@ -306,7 +317,7 @@ def test_of_two_studies_sharing_their_reference_runs_the_ladder_is_quoted(tmp_pa
     assert text.startswith("the finest rung of") and "b-ladder" in text and "a-pair" not in text
     # a rung only the pair measured is quoted from it
     text = error_estimate_for(Fidelity.load("fine-sector"), "ore", search=tmp_path)
-    assert text.startswith("against standard in") and "a-pair" in text
+    assert text.startswith("against standard (3.6 h a run) in") and "a-pair" in text
 
 
 @pytest.mark.slow

@@ -22,6 +22,7 @@ def chute_command(
     """Feed the card's ore through a belt-to-belt transfer chute; write the mass flows, the
     hold-up and build-up per plate, the agglomerates, VTK snapshots and a report."""
     from shearlab.chute import DEFAULT_SCENE, ChuteScene, run_chute
+    from shearlab.chute_fidelity import chute_error_estimate
     from shearlab.engine.jit import check_threads
     from shearlab.material import Material
 
@@ -39,6 +40,8 @@ def chute_command(
             check_threads(threads, "--threads")
         typer.echo(f"shearlab chute: {material.name} | {spec.name} | {fid.name} fidelity "
                    f"(stiffness × {fid.stiffness_scale:g}) | out {out}")
+        # before the wait: how wrong this fidelity was measured to be, and what its runs cost
+        typer.echo(f"error estimate: {chute_error_estimate(fid.name, material.name, spec.name)}")
         with _StageProgress() as bar:
             def progress(fraction, row):
                 bar("chute", fraction, f"t {row['time_s']:.3f} s, {row['particles']} particles, "

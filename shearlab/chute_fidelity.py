@@ -116,7 +116,8 @@ def _finite(value):
 def chute_error_estimate(fidelity: str, material: str, scene: str, search: Path | None = None) -> str:
     """What a chute report states as its fidelity's error: a committed comparison of this
     card and scene that has the fidelity (``error_estimates.json`` in ``search`` or one folder
-    below it, beside its reference run), or that none exists."""
+    below it, beside its reference run), or that none exists; with the wall time of a run of
+    the fidelity and of the reference where the comparison ran them."""
     search = Path(search or CHUTE_REPORTS)
     data = path = None
     for candidate in sorted([search / "error_estimates.json", *search.glob("*/error_estimates.json")]):
@@ -130,11 +131,17 @@ def chute_error_estimate(fidelity: str, material: str, scene: str, search: Path 
             break
     if data is None:
         return "none measured yet for this card, scene and fidelity"
-    from shearlab.study import shown_path
+    from shearlab.study import duration_text, shown_path
 
     path = shown_path(path)
+
+    def cost(rung: str) -> str:  # a run's wall time where the comparison ran it: the error against its run time
+        wall = _finite((data["rungs"].get(rung) or {}).get("wall_time_s"))
+        return f", {duration_text(wall)} a run" if wall else ""
+
     if fidelity == data["reference"]:
-        return f"the reference of {path} (errors of quicker fidelities are measured against it; one run, no spread)"
+        return (f"the reference of {path} (errors of quicker fidelities are measured against it; one run, no spread"
+                f"{cost(fidelity)})")
     errors = data["rungs"][fidelity]["errors"]
     parts = []
     for key, label in (("outflow_kg", "outflow"), ("buildup_kg", "build-up"), ("in_scene_kg", "hold-up in the scene"),
@@ -144,5 +151,7 @@ def chute_error_estimate(fidelity: str, material: str, scene: str, search: Path 
             parts.append(f"{label} {100 * e['relative']:+.0f} %")
         elif e.get("absolute") is not None:
             parts.append(f"{label} {e['absolute']:+.3g}" + (" kg" if key.endswith("_kg") else ""))
-    return (f"against {data['reference']} at t = {data['t_s']:.3g} s in {path} (one run each, no spread): "
+    reference_cost = cost(data["reference"])[2:]
+    return (f"against {data['reference']}{f' ({reference_cost})' if reference_cost else ''} at t = {data['t_s']:.3g} s "
+            f"in {path} (one run each, no spread{cost(fidelity)}): "
             + ", ".join(parts))

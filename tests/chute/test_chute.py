@@ -306,6 +306,10 @@ def test_a_quick_chute_run_is_compared_with_a_finer_one_at_their_common_end(tmp_
     assert errors["in_scene_kg"]["relative"] == 0.0
     text = chute_error_estimate("quick", "copper-ore-8mc", "belt-to-belt transfer chute", search=tmp_path)
     assert "against standard" in text and "outflow +122 %" in text and "build-up -25 %" in text
+    # with what a run of each cost (10 s / stiffness scale in these fakes): the error against its run time
+    assert text.startswith("against standard (2 min a run) at t = 0.3 s in ") and "(one run each, no spread, 17 min a run)" in text
+    assert chute_error_estimate("standard", "copper-ore-8mc", "belt-to-belt transfer chute", search=tmp_path).endswith(
+        "(errors of quicker fidelities are measured against it; one run, no spread, 2 min a run)")
     assert "none measured" in chute_error_estimate("quick", "copper-ore-dry", "belt-to-belt transfer chute", search=tmp_path)
     assert "reference" in chute_error_estimate("standard", "copper-ore-8mc", "belt-to-belt transfer chute", search=tmp_path)
     _fake_chute_run(tmp_path / "dry", removed=2.0, hood=0.3, clustered=0.0, stiffness=0.01, material="copper-ore-dry")
@@ -318,6 +322,24 @@ def test_a_quick_chute_run_is_compared_with_a_finer_one_at_their_common_end(tmp_
     dry = chute_error_estimate("quick", "copper-ore-dry", "belt-to-belt transfer chute", search=tmp_path)
     assert "dry-standard/error_estimates.json" in dry and "outflow +100 %" in dry
     assert "outflow +122 %" in chute_error_estimate("quick", "copper-ore-8mc", "belt-to-belt transfer chute", search=tmp_path)
+
+
+def test_the_chute_command_states_its_fidelitys_measured_error_before_it_runs(tmp_path, monkeypatch):
+    """The committed comparison of the shipped card and scene, quoted before the run starts
+    (the run itself is stopped at once: the line is what is tested)."""
+    import shearlab.chute
+    from shearlab.errors import SimulationError
+
+    def stopped(*args, **kwargs):
+        raise SimulationError("stopped by the test")
+
+    monkeypatch.setattr(shearlab.chute, "run_chute", stopped)
+    result = CliRunner().invoke(app, ["chute", CARD, "--out", str(tmp_path / "o")])
+    assert result.exit_code == 3 and "stopped by the test" in result.output
+    line = result.output.splitlines()[1]
+    assert line.startswith("error estimate: against standard (") and " a run) at t = " in line
+    assert "reports/chute/copper-ore-8mc-standard/error_estimates.json (one run each, no spread, " in line
+    assert "outflow " in line
 
 
 def test_the_shipped_chute_scenes_parse_and_the_curved_spoon_is_its_stl_part():

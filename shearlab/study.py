@@ -521,12 +521,13 @@ def verdict_text(row) -> str:
 
 def duration_text(seconds: float) -> str:
     """A wall time as a reader takes it in: seconds below a minute, minutes below an hour,
-    hours (to a tenth below ten) above."""
-    if seconds < 60.0:
+    hours (to a tenth below ten) above; each unit only while its rounded figure stays below
+    the next unit (59.7 s reads 1 min, not 60 s)."""
+    if round(seconds) < 60:
         return f"{seconds:.0f} s"
-    if seconds < 3600.0:
+    if round(seconds / 60.0) < 60:
         return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h" if seconds < 36000.0 else f"{seconds / 3600:.0f} h"
+    return f"{seconds / 3600:.1f} h" if round(seconds / 3600.0, 1) < 10.0 else f"{seconds / 3600:.0f} h"
 
 
 def _cell(value, digits=2) -> str:

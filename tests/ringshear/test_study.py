@@ -204,8 +204,9 @@ def test_a_run_a_guard_stops_is_a_result_of_its_rung_not_the_end_of_the_study(tm
 def test_durations_read_as_seconds_minutes_or_hours():
     from shearlab.study import duration_text
 
-    assert [duration_text(t) for t in (0.4, 59.4, 60.0, 101.0, 3599.0, 3600.0, 15909.0, 35999.0, 178275.0)] == \
-        ["0 s", "59 s", "1 min", "2 min", "60 min", "1.0 h", "4.4 h", "10.0 h", "50 h"]
+    assert [duration_text(t) for t in (0.4, 59.4, 59.7, 60.0, 101.0, 3569.0, 3599.0, 3600.0, 15909.0, 35819.0,
+                                       35999.0, 178275.0)] == \
+        ["0 s", "59 s", "1 min", "1 min", "2 min", "59 min", "1.0 h", "1.0 h", "4.4 h", "9.9 h", "10 h", "50 h"]
 
 
 def test_bad_tolerances_and_ladders_are_refused():

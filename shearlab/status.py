@@ -4,7 +4,8 @@ A run folder is one holding ``run.json`` (finished) or ``checkpoint.pkl`` (inter
 still running): the folders of ``shearlab run``, ``chute``, and the runs inside a study, a
 calibration or a flow function. For an unfinished ring-shear run the checkpoint tells the
 stages finished out of the test's plan, the stage it is inside and for how long, and the run
-time so far (for a preshear or shear stage, how far it has sheared of the protocol's limit);
+time so far (for a preshear or shear stage, how far it has sheared of the protocol's limit)
+beside what a run of its fidelity took in the committed study of its card, where one exists;
 for a chute run the samples done. The checkpoint's age says whether a process is still
 saving it: a running stage saves at the end of its first chunk (a preshear window, half a
 millimetre of a shear) that ends ``run.CHECKPOINT_EVERY_S`` (5 min) or more after the last
@@ -25,11 +26,12 @@ import pandas as pd
 
 from shearlab.errors import InputError
 from shearlab.run import CHECKPOINT
+from shearlab.study import duration_text, physics_of_card_values, study_run_time
 
 __all__ = ["run_status", "status_lines"]
 
 COLUMNS = ["folder", "state", "stages_done", "stages", "stage", "stage_wall_s", "wall_time_s", "saved_s_ago",
-           "note"]
+           "note", "fidelity", "study_run_s", "study", "study_test"]
 
 
 def run_status(*folders: str | Path, now: float | None = None) -> pd.DataFrame:
@@ -80,10 +82,23 @@ def _folder_row(folder: Path, now: float) -> dict:
         else:  # between stages, or its shear points out on other processes
             row["stage"] = next((f"next: {label}" for label in plan if label not in done), None)
         row["wall_time_s"] = state.get("elapsed_s")
+        row.update(_study_time(state.get("identity")))
     elif "sample" in state:  # a chute run (shearlab.chute)
         row["stage"] = f"sample {state['sample']}"
         row["wall_time_s"] = state.get("wall_s")
     return row
+
+
+def _study_time(identity) -> dict:
+    """The run's fidelity and what a run of it took in the committed study of its card
+    (``study.study_run_time``), from the checkpoint's identity; empty when unknown."""
+    try:
+        _, card, _, fidelity, _ = json.loads(identity)
+        name = fidelity["name"]
+    except (TypeError, ValueError, KeyError):
+        return {}
+    found = study_run_time(name, card.get("name"), physics_of_card_values(card))
+    return {"fidelity": name, **({"study_run_s": found[0], "study": found[1], "study_test": found[2]} if found else {})}
 
 
 def _sheared(partial: dict, identity) -> str:
@@ -123,6 +138,9 @@ def status_lines(table: pd.DataFrame) -> list[str]:
             into += f", {r.note}" if r.note else ""
             where += f"{',' if where else ''} {'' if r.stage.startswith('next:') else 'in '}{r.stage}{into}"
         so_far = f", {r.wall_time_s:.0f} s of run time so far" if pd.notna(r.wall_time_s) else ""
+        if pd.notna(r.study_run_s):  # beside what a run of its fidelity took where its study ran it
+            of = f" of {r.study_test}" if isinstance(r.study_test, str) and r.study_test else ""
+            so_far += f" (a {r.fidelity} run{of} took {duration_text(r.study_run_s)} in {r.study})"
         lines.append(f"{r.folder}: unfinished:{where}{so_far}; {saved}")
     counts = table.state.value_counts()
     lines.append(", ".join(f"{counts.get(s, 0)} {s}" for s in ("finished", "unfinished", "unreadable")

@@ -644,7 +644,13 @@ def card_physics(material: Material) -> dict:
     """A card's values without its labels (name, description, source, laboratory
     reference), as JSON gives them back: two cards with the same physics are the same DEM
     material."""
-    values = {k: v for k, v in material.to_dict().items() if k not in ("name", "description", "source", "reference")}
+    return physics_of_card_values(material.to_dict())
+
+
+def physics_of_card_values(values: dict) -> dict:
+    """:func:`card_physics` of a card's values as a dict (``Material.to_dict``, or as a
+    checkpoint's identity holds them)."""
+    values = {k: v for k, v in values.items() if k not in ("name", "description", "source", "reference")}
     return json.loads(json.dumps(values, default=str))
 
 
@@ -664,20 +670,45 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
     where no study measured it. Each clause gives the mean wall time of a run of the rung and
     of its reference as the study measured them (on the study's host and threads): the error
     against its run time."""
-    search = search or STUDY_DIR
     name = material if isinstance(material, str) or material is None else material.name
     physics = None if isinstance(material, str) or material is None else card_physics(material)
+    quoted = _quoted_studies(fidelity.name, name, physics, search)
+    if not quoted:
+        return "none measured yet for this fidelity (shearlab study has not been run)"
+    return "; ".join(_study_clause(fidelity, path, data) for path, data in quoted)
+
+
+def study_run_time(fidelity_name: str, material_name: str | None, physics: dict | None = None,
+                   search: Path | None = None) -> tuple[float, str, str] | None:
+    """``(wall time of a run of the rung, the study's path, its test)`` from the first study
+    :func:`error_estimate_for` quotes for this rung and card (``physics``: see
+    :func:`card_physics`), or None: what ``shearlab status`` sets an unfinished run's time
+    beside. The test is the study's (``name at σpre X kPa``; "" when not recorded): a run of
+    another protocol takes another time."""
+    for path, data in _quoted_studies(fidelity_name, material_name, physics, search):
+        wall = _finite(data["rungs"][fidelity_name].get("wall_time_s"))
+        if wall:
+            test = data.get("test") or {}
+            of = f"{test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
+            return wall, shown_path(path), of
+    return None
+
+
+def _quoted_studies(fidelity_name: str, name: str | None, physics: dict | None,
+                    search: Path | None = None) -> list[tuple[str, dict]]:
+    """The studies :func:`error_estimate_for` quotes for this rung and card, in its order."""
+    search = search or STUDY_DIR
     found = []
     for path in sorted(Path(search).glob("*/error_estimates.json")):
         try:
             data = json.loads(path.read_text())
         except (OSError, ValueError):
             continue
-        if fidelity.name in data.get("rungs", {}):
+        if fidelity_name in data.get("rungs", {}):
             same_physics = physics is not None and data.get("physics") == physics
             found.append(((not same_physics, data.get("material") != name), str(path), data))
     if not found:
-        return "none measured yet for this fidelity (shearlab study has not been run)"
+        return []
     match = min(f[0] for f in found)
     by_reference: dict[str, tuple] = {}
     for _, path, data in (f for f in found if f[0] == match):
@@ -687,9 +718,9 @@ def error_estimate_for(fidelity: Fidelity, material: Material | str | None = Non
         if best is None or support > best[0]:  # paths come sorted: ties keep the first
             by_reference[data["finest"]] = (support, finest.get("wall_time_s") or 0.0, path, data)
     quoted = sorted(by_reference.values(), key=lambda b: -b[1])  # the costliest reference first
-    measured = [q for q in quoted if q[3]["finest"] != fidelity.name]
+    measured = [q for q in quoted if q[3]["finest"] != fidelity_name]
     quoted = measured or quoted[:1]  # "the reference of X" only where no study measured it
-    return "; ".join(_study_clause(fidelity, path, data) for _, _, path, data in quoted)
+    return [(path, data) for _, _, path, data in quoted]
 
 
 def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:

@@ -18,7 +18,7 @@ from shearlab.status import run_status, status_lines
 from .conftest import checkpoint_through_consolidation
 
 
-def test_status_tells_finished_from_unfinished_runs(finished_run, tmp_path):
+def test_status_tells_finished_from_unfinished_runs(finished_run, tmp_path, monkeypatch):
     result, run_dir = finished_run
     study = tmp_path / "study"
     shutil.copytree(run_dir, study / "quick" / "seed-1")
@@ -61,6 +61,26 @@ def test_status_tells_finished_from_unfinished_runs(finished_run, tmp_path):
     assert f"stages 2 of {plan} done, in preshear-0, 42 s into it, {third.note}," in lines[2]
     assert second.note == ""  # between stages: nothing sheared to tell
     assert lines[-1] == "1 finished, 2 unfinished, 1 unreadable of 4 runs"
+    # no study of the test fidelity: the run time so far stands alone
+    assert second.fidelity == "test" and pd.isna(second.study_run_s) and "run took" not in lines[1]
+
+    # a committed study of this card with the rung: its run time beside the one so far
+    import shearlab.study
+
+    studies = tmp_path / "repo" / "reports" / "study"
+    (studies / "grains").mkdir(parents=True)
+    (studies / "grains" / "error_estimates.json").write_text(json.dumps({
+        "material": "test-grains", "finest": "fine", "test": {"name": "a locus", "sigma_pre_kpa": 10.0}, "rungs": {
+            "test": {"replicas": 3, "wall_time_s": 5400.0, "phi_e_deg_error": 1.0},
+            "fine": {"replicas": 2, "wall_time_s": 20000.0}}}))
+    monkeypatch.setattr(shearlab.study, "STUDY_DIR", studies)
+    table = run_status(study, now=saved + 600.0)
+    second = list(table.itertuples())[1]
+    assert second.study_run_s == 5400.0 and second.study == "reports/study/grains/error_estimates.json"
+    lines = status_lines(table)
+    assert lines[1].endswith(f"{second.wall_time_s:.0f} s of run time so far (a test run of a locus at σpre 10 kPa took 1.5 h in "
+                             "reports/study/grains/error_estimates.json); checkpoint saved 10 min ago")
+    assert "run took" not in lines[0] and "run took" not in lines[3]   # finished and unreadable runs
 
 
 def test_status_command_prints_the_runs_and_refuses_a_missing_folder(finished_run, tmp_path):

@@ -126,7 +126,7 @@ def status_lines(table: pd.DataFrame) -> list[str]:
             took = f", {r.wall_time_s:.0f} s" if pd.notna(r.wall_time_s) else ""
             lines.append(f"{r.folder}: finished{took}" + (f" ({r.note})" if r.note else ""))
             continue
-        saved = f"checkpoint saved {_ago(r.saved_s_ago)} ago"
+        saved = f"checkpoint saved {duration_text(r.saved_s_ago)} ago"
         if r.state == "unreadable":
             lines.append(f"{r.folder}: {r.note}; {saved}")
             continue
@@ -147,10 +147,3 @@ def status_lines(table: pd.DataFrame) -> list[str]:
                            if counts.get(s, 0) or s != "unreadable") + f" of {len(table)} run{'' if len(table) == 1 else 's'}")
     return lines
 
-
-def _ago(seconds: float) -> str:
-    if seconds < 120:
-        return f"{seconds:.0f} s"
-    if seconds < 7200:
-        return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"

@@ -688,10 +688,14 @@ def study_run_time(fidelity_name: str, material_name: str | None, physics: dict 
     for path, data in _quoted_studies(fidelity_name, material_name, physics, search):
         wall = _finite(data["rungs"][fidelity_name].get("wall_time_s"))
         if wall:
-            test = data.get("test") or {}
-            of = f"{test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
-            return wall, shown_path(path), of
+            return wall, shown_path(path), _test_text(data)
     return None
+
+
+def _test_text(data: dict) -> str:
+    """A study's test as its quotes name it (``name at σpre X kPa``), or "" when not recorded."""
+    test = data.get("test") or {}
+    return f"{test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
 
 
 def _quoted_studies(fidelity_name: str, name: str | None, physics: dict | None,
@@ -741,8 +745,7 @@ def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:
                            rung.get(f"{output}_finest"), rung.get(f"{output}_error_abs"))
         if text is not None:
             parts.append(f"{label.split(' ')[0]} {text}")
-    test = data.get("test") or {}
-    of = f", {test['name']} at σpre {test['sigma_pre_kpa']:g} kPa" if "name" in test and "sigma_pre_kpa" in test else ""
+    of = f", {_test_text(data)}" if _test_text(data) else ""
     stopped = f", {rung['stopped']} stopped by a guard" if rung.get("stopped") else ""
     # error_estimates.json from before the verdict has none
     verdict = f"; at {100 * CONFIDENCE:.0f} %: {rung['verdict_text']}" if rung.get("verdict_text") else ""

@@ -131,17 +131,14 @@ def chute_error_estimate(fidelity: str, material: str, scene: str, search: Path 
             break
     if data is None:
         return "none measured yet for this card, scene and fidelity"
-    from shearlab.study import duration_text, shown_path
+    from shearlab.study import run_time_text, shown_path
 
     path = shown_path(path)
-
-    def cost(rung: str) -> str:  # a run's wall time where the comparison ran it: the error against its run time
-        wall = _finite((data["rungs"].get(rung) or {}).get("wall_time_s"))
-        return f", {duration_text(wall)} a run" if wall else ""
-
+    # a run's wall time where the comparison ran it: the error against its run time
+    cost, reference_cost = (run_time_text(data["rungs"].get(r)) for r in (fidelity, data["reference"]))
     if fidelity == data["reference"]:
         return (f"the reference of {path} (errors of quicker fidelities are measured against it; one run, no spread"
-                f"{cost(fidelity)})")
+                f"{', ' + cost if cost else ''})")
     errors = data["rungs"][fidelity]["errors"]
     parts = []
     for key, label in (("outflow_kg", "outflow"), ("buildup_kg", "build-up"), ("in_scene_kg", "hold-up in the scene"),
@@ -151,7 +148,6 @@ def chute_error_estimate(fidelity: str, material: str, scene: str, search: Path 
             parts.append(f"{label} {100 * e['relative']:+.0f} %")
         elif e.get("absolute") is not None:
             parts.append(f"{label} {e['absolute']:+.3g}" + (" kg" if key.endswith("_kg") else ""))
-    reference_cost = cost(data["reference"])[2:]
     return (f"against {data['reference']}{f' ({reference_cost})' if reference_cost else ''} at t = {data['t_s']:.3g} s "
-            f"in {path} (one run each, no spread{cost(fidelity)}): "
+            f"in {path} (one run each, no spread{', ' + cost if cost else ''}): "
             + ", ".join(parts))

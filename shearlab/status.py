@@ -39,16 +39,17 @@ def run_status(*folders: str | Path, now: float | None = None) -> pd.DataFrame:
     ``state`` is ``finished``, ``unfinished`` or ``unreadable``; times in seconds."""
     now = time.time() if now is None else now
     rows = []
+    studies: dict = {}  # the study lookup of each (fidelity, card): a study's runs share one
     for top in map(Path, folders):
         if not top.is_dir():
             raise InputError(f"{top}: not a folder: allowed a folder of runs (a run, study, calibration or "
                              f"flow-function output folder)")
         found = {p.parent for name in ("run.json", CHECKPOINT) for p in top.rglob(name)}
-        rows += [_folder_row(folder, now) for folder in sorted(found)]
+        rows += [_folder_row(folder, now, studies) for folder in sorted(found)]
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
-def _folder_row(folder: Path, now: float) -> dict:
+def _folder_row(folder: Path, now: float, studies: dict) -> dict:
     row = dict.fromkeys(COLUMNS)
     row["folder"], row["note"] = str(folder), ""
     facts_path, checkpoint = folder / "run.json", folder / CHECKPOINT
@@ -82,22 +83,26 @@ def _folder_row(folder: Path, now: float) -> dict:
         else:  # between stages, or its shear points out on other processes
             row["stage"] = next((f"next: {label}" for label in plan if label not in done), None)
         row["wall_time_s"] = state.get("elapsed_s")
-        row.update(_study_time(state.get("identity")))
+        row.update(_study_time(state.get("identity"), studies))
     elif "sample" in state:  # a chute run (shearlab.chute)
         row["stage"] = f"sample {state['sample']}"
         row["wall_time_s"] = state.get("wall_s")
     return row
 
 
-def _study_time(identity) -> dict:
+def _study_time(identity, studies: dict) -> dict:
     """The run's fidelity and what a run of it took in the committed study of its card
-    (``study.study_run_time``), from the checkpoint's identity; empty when unknown."""
+    (``study.study_run_time``), from the checkpoint's identity; empty when unknown.
+    ``studies`` keeps each (fidelity, card) lookup for the other runs of one listing."""
     try:
         _, card, _, fidelity, _ = json.loads(identity)
         name = fidelity["name"]
     except (TypeError, ValueError, KeyError):
         return {}
-    found = study_run_time(name, card.get("name"), physics_of_card_values(card))
+    key = (name, json.dumps(card, sort_keys=True))
+    if key not in studies:
+        studies[key] = study_run_time(name, card.get("name"), physics_of_card_values(card))
+    found = studies[key]
     return {"fidelity": name, **({"study_run_s": found[0], "study": found[1], "study_test": found[2]} if found else {})}
 
 

@@ -530,6 +530,13 @@ def duration_text(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h" if round(seconds / 3600.0, 1) < 10.0 else f"{seconds / 3600:.0f} h"
 
 
+def run_time_text(rung: dict | None) -> str:
+    """``"8 min a run"`` from a rung's mean ``wall_time_s`` (a study's or a chute
+    comparison's), or "" when it has none."""
+    wall = _finite((rung or {}).get("wall_time_s"))
+    return f"{duration_text(wall)} a run" if wall else ""
+
+
 def _cell(value, digits=2) -> str:
     return "–" if value is None or (isinstance(value, float) and not math.isfinite(value)) else f"{value:.{digits}f}"
 
@@ -733,8 +740,7 @@ def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:
     rung = data["rungs"][fidelity.name]
     # what a run of the rung cost where the study ran it (its host, its threads): the error
     # comes with its run time
-    wall = _finite(rung.get("wall_time_s"))
-    cost = f", {duration_text(wall)} a run" if wall else ""
+    cost = f", {run_time_text(rung)}" if run_time_text(rung) else ""
     if fidelity.name == data["finest"]:
         return (f"the finest rung of {path} (errors are measured against it{cost}); replica spread φe "
                 f"{_fmt(rung.get('phi_e_deg_spread'), '°')}, τc {_fmt(rung.get('tau_c_kpa_spread'), ' kPa')}")
@@ -749,8 +755,8 @@ def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:
     stopped = f", {rung['stopped']} stopped by a guard" if rung.get("stopped") else ""
     # error_estimates.json from before the verdict has none
     verdict = f"; at {100 * CONFIDENCE:.0f} %: {rung['verdict_text']}" if rung.get("verdict_text") else ""
-    finest_wall = _finite(data["rungs"].get(data["finest"], {}).get("wall_time_s"))
-    finest_cost = f" ({duration_text(finest_wall)} a run)" if finest_wall else ""
+    finest = run_time_text(data["rungs"].get(data["finest"]))
+    finest_cost = f" ({finest})" if finest else ""
     return (f"against {data['finest']}{finest_cost} in {path} ({data['material']}{of}, {rung['replicas']} replicas{stopped}{cost}): "
             + ", ".join(parts) + verdict)
 

@@ -46,6 +46,7 @@ import pandas as pd
 from shearlab.engine import Scene, Servo, cylinder, plane
 from shearlab.engine.scene import LEDGER_COLUMNS
 from shearlab.engine.insertion import insert_spheres
+from shearlab.engine.portable import sphere_volume
 from shearlab.errors import InputError
 from shearlab.material import Material
 
@@ -306,7 +307,7 @@ def build_cell(cell: RingShearCell, material: Material, *, seed: int = 1, dt_saf
     n = cell.particle_count(material)
     radii = material.sample_radii(n, rng)
     bar_height = cell.bar_height(material)
-    particle_volume = float(np.sum(4.0 / 3.0 * math.pi * radii**3))
+    particle_volume = float(np.sum(sphere_volume(radii)))
     # random sequential insertion jams near 0.38 of the volume its centres can reach; in a
     # shallow or narrow cell the walls take a large part of it, so size the region on the
     # centres' annulus and add the two end layers
@@ -342,5 +343,5 @@ def build_cell(cell: RingShearCell, material: Material, *, seed: int = 1, dt_saf
                   impact_speed=max(max_speed_m_s, math.sqrt(2 * 9.81 * z1)), threads=threads,
                   ledger=ledger)
     scene.set_law(material.filling_contact_law())
-    free_mass = float(np.sum(4.0 / 3.0 * math.pi * radii**3) * material.density)
+    free_mass = float(np.sum(sphere_volume(radii)) * material.density)
     return CellModel(cell, material, scene, n, free_mass, bar_height, seed)

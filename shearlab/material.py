@@ -76,7 +76,12 @@ Choices (the seed, del Cid & Mustoe, leaves these open; each is a default a card
   ``r_mean (1 ± f)``; the seed does not give the Gaussian's standard deviation, and by default
   ``radius_std_fraction = radius_spread_fraction`` (σ = 10 % of the mean, truncated at ±1 σ,
   which gives a sample standard deviation of about 5.4 % of the mean). The seed's rounded
-  bounds [2.85, 3.49] mm can be given as ``radius_min_mm``/``radius_max_mm``.
+  bounds [2.85, 3.49] mm can be given as ``radius_min_mm``/``radius_max_mm``. Radii are drawn
+  by inverting the truncated normal's distribution function, ``r = r_mean + σ Φ⁻¹(Φ(α) +
+  u (Φ(β) − Φ(α)))`` with ``u`` uniform and SciPy's ``ndtr``/``ndtri`` (not
+  ``scipy.stats.truncnorm.rvs``, whose NumPy logarithms and exponentials take other last
+  bits on AVX-512 hosts, so that one seed filled another bed there: see
+  ``shearlab/engine/portable.py``).
 """
 
 from __future__ import annotations
@@ -88,9 +93,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.special import ndtr, ndtri
 from scipy.stats import truncnorm
 
 from shearlab.engine.laws import FRICTION_LOAD_RULES, FRICTION_LOADS, ContactLaw
+from shearlab.engine.portable import power, sphere_volume
 from shearlab.engine.timestep import DEFAULT_DT_SAFETY, TimeStepEstimate, estimate_time_step, rayleigh_time
 from shearlab.errors import InputError
 from shearlab.yamlio import read_yaml
@@ -325,10 +332,6 @@ def hertz_coefficient(youngs_modulus: float, poisson_ratio: float, r_eff: float)
     return 4.0 / 3.0 * e_star * math.sqrt(r_eff)
 
 
-def _sphere_volume(radius):
-    return 4.0 / 3.0 * math.pi * np.asarray(radius, dtype=float) ** 3
-
-
 def read_card(path: str | Path) -> Any:
     """The raw YAML of a card (nested dicts, card units), read with :func:`shearlab.yamlio.read_yaml`:
     floats such as ``4.75e8`` are numbers, duplicate keys are refused. Problems raise
@@ -456,7 +459,7 @@ class SizeDistribution:
         if self.number_fractions is not None:
             p = np.asarray(self.number_fractions)
         else:
-            p = np.asarray(self.mass_fractions) / radii**3
+            p = np.asarray(self.mass_fractions) / power(radii, 3)
         return p / p.sum()
 
     @property
@@ -469,7 +472,7 @@ class SizeDistribution:
         if self.is_monodisperse:
             return self.bounds[0] ** order
         if self.kind == "table":
-            return float(np.sum(self._table_probabilities() * np.asarray(self.radii) ** order))
+            return float(np.sum(self._table_probabilities() * power(self.radii, order)))
         return float(self._gaussian().moment(order))
 
     def mean_radius(self) -> float:
@@ -490,8 +493,13 @@ class SizeDistribution:
             return np.full(count, self.bounds[0])
         if self.kind == "table":
             return rng.choice(np.asarray(self.radii), size=count, p=self._table_probabilities())
-        radii = self._gaussian().rvs(size=count, random_state=rng)
-        return np.clip(np.asarray(radii, dtype=float), self.radius_min, self.radius_max)
+        sigma = self.std_fraction * self.radius_mean
+        # inverse transform with SciPy's compiled ndtr/ndtri and plain arithmetic: the same
+        # bits on every host (module docstring); one uniform a radius, as truncnorm.rvs drew
+        low = ndtr((self.radius_min - self.radius_mean) / sigma)
+        high = ndtr((self.radius_max - self.radius_mean) / sigma)
+        radii = self.radius_mean + sigma * ndtri(low + rng.uniform(size=count) * (high - low))
+        return np.clip(radii, self.radius_min, self.radius_max)
 
 
 @dataclass(frozen=True)
@@ -768,7 +776,7 @@ class Material:
         if max_stress_pa is None:
             max_stress_pa = self.default_load_pa()
         radius = np.array(self.size_distribution.bounds)
-        mass = self.density * _sphere_volume(radius)
+        mass = self.density * sphere_volume(radius)
         laws = [self.contact_law(), self.wall_law("wall"), self.wall_law("base")]
         return estimate_time_step(laws, radius, mass, max_stress=max_stress_pa, impact_speed=impact_speed_m_s)
 

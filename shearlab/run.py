@@ -194,10 +194,13 @@ def compile_target() -> str:
     Measured on one host (the peer bed's forces and positions after 3 300 steps): the same
     bits with ``NUMBA_CPU_NAME`` znver2, znver3, haswell and x86-64-v3, all with FMA;
     other bits without FMA (baseline x86-64, or haswell with ``-fma``, which agree with
-    each other: AVX2 against SSE2 did not change them). A DEM run amplifies such round-off
-    into another filling's result (the committed demo's φe was 61.1° on one kind of host
-    and 80.8° on another, from one source). A report names its target so that two reports
-    can be told apart."""
+    each other: AVX2 against SSE2 did not change them); on an AVX-512 host the code for
+    znver1 and for znver5 wrote the same demo records. A DEM run amplifies round-off into
+    another filling's result: the demo's φe was 61.1° on AVX2 hosts and 80.8° on AVX-512
+    ones from one source, not through the kernels but through NumPy's AVX-512 loops in the
+    masses and radii (``shearlab/engine/portable.py``, which now computes them). A report
+    names its target and NumPy's loops (:func:`numpy_simd`) so that two reports can be told
+    apart."""
     from llvmlite import binding
 
     name = numba.config.CPU_NAME or binding.get_host_cpu_name()

@@ -544,3 +544,19 @@ def test_validation_compiles_nothing():
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert result.returncode == 0, result.stderr
     assert result.stdout.split()[0] == "0", result.stdout
+
+
+@pytest.mark.parametrize("std_fraction", [0.10, 0.01])
+def test_truncated_gaussian_radii_are_scipys_quantiles_of_the_same_uniforms(std_fraction):
+    """The sampler inverts the distribution function with ndtr/ndtri (host-independent bits,
+    material.py docstring); SciPy's truncnorm.ppf of the same uniform draws is the
+    independent reference, also where σ is small against the bounds (α = -10)."""
+    distribution = SizeDistribution("truncated_gaussian", radius_mean=3.175e-3, spread_fraction=0.1,
+                                    std_fraction=std_fraction)
+    radii = distribution.sample(5000, np.random.default_rng(11))
+    sigma = std_fraction * 3.175e-3
+    lo, hi = distribution.bounds
+    u = np.random.default_rng(11).uniform(size=5000)  # the draws the sampler took
+    expected = truncnorm((lo - 3.175e-3) / sigma, (hi - 3.175e-3) / sigma, loc=3.175e-3, scale=sigma).ppf(u)
+    assert np.allclose(radii, expected, rtol=1e-12, atol=0.0)
+    assert radii.min() >= lo and radii.max() <= hi

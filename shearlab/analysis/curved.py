@@ -28,6 +28,7 @@ from scipy.optimize import brentq, least_squares
 
 from shearlab.analysis.flags import Flag, jsonable
 from shearlab.analysis.mohr import effective_angle_deg
+from shearlab.engine.portable import log, power
 
 __all__ = ["CurvedLocus", "fit_warren_spring", "origin_circle_tangent", "preshear_circle_tangent"]
 
@@ -144,7 +145,7 @@ class CurvedLocus:
         sigma = np.asarray(sigma, dtype=float)
         base = (sigma + self.tensile_strength_kpa) / self.tensile_strength_kpa
         with np.errstate(invalid="ignore"):
-            return np.where(base >= 0.0, self.cohesion_kpa * np.abs(base) ** (1.0 / self.exponent), np.nan)
+            return np.where(base >= 0.0, self.cohesion_kpa * power(np.abs(base), 1.0 / self.exponent), np.nan)
 
     def to_dict(self) -> dict:
         return jsonable({
@@ -165,7 +166,7 @@ class CurvedLocus:
 
 def _warren_spring(params: np.ndarray, sigma: np.ndarray) -> np.ndarray:
     cohesion, tensile, n = math.exp(params[0]), math.exp(params[1]), params[2]
-    return cohesion * np.maximum((sigma + tensile) / tensile, 0.0) ** (1.0 / n)
+    return cohesion * power(np.maximum((sigma + tensile) / tensile, 0.0), 1.0 / n)
 
 
 def _warren_spring_jacobian(params: np.ndarray, sigma: np.ndarray) -> np.ndarray:
@@ -176,7 +177,7 @@ def _warren_spring_jacobian(params: np.ndarray, sigma: np.ndarray) -> np.ndarray
     return np.column_stack([
         tau,
         -(tau / n) * sigma / (sigma + tensile),
-        -tau * np.log(base) / n**2,
+        -tau * log(base) / n**2,
     ])
 
 

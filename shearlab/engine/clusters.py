@@ -15,6 +15,8 @@ import pandas as pd
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from shearlab.engine.portable import power
+
 
 def cluster_labels(n: int, i, j) -> np.ndarray:
     """A cluster number per particle (0 … clusters-1) from the bonded pairs ``(i[k], j[k])``."""
@@ -36,7 +38,7 @@ def cluster_table(labels, mass, density: float) -> pd.DataFrame:
         return pd.DataFrame({"particles": [], "mass_kg": [], "equivalent_radius_mm": []})
     count = np.bincount(labels)
     total = np.bincount(labels, weights=mass)
-    radius = (3.0 * total / (4.0 * np.pi * density)) ** (1.0 / 3.0) * 1e3
+    radius = power(3.0 * total / (4.0 * np.pi * density), 1.0 / 3.0) * 1e3
     table = pd.DataFrame({"particles": count, "mass_kg": total, "equivalent_radius_mm": radius})
     return table.sort_values(["mass_kg", "particles"], ascending=False).reset_index(drop=True)
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from shearlab.engine.portable import sphere_volume
 from shearlab.errors import InputError
 
 
@@ -61,7 +62,7 @@ class Inflow:
         self.velocity = tuple(float(v) for v in np.asarray(self.velocity, dtype=float).reshape(3))
 
     def _mass(self, radii: np.ndarray) -> np.ndarray:
-        return 4.0 / 3.0 * np.pi * radii**3 * self.density
+        return sphere_volume(radii) * self.density
 
     def feed(self, scene, duration: float) -> float:
         """Insert what ``duration`` seconds of inflow owe; returns the mass inserted (kg)."""

@@ -36,6 +36,7 @@ from shearlab.engine import neighbours as nb
 from shearlab.engine import wall_list as wl
 from shearlab.engine.jit import check_threads
 from shearlab.engine.laws import N_SLOTS, ContactLaw, history_columns
+from shearlab.engine.portable import sphere_volume
 from shearlab.engine.step import (
     CYLINDER_INSIDE,
     CYLINDER_OUTSIDE,
@@ -192,7 +193,7 @@ class Scene:
         density = np.broadcast_to(np.asarray(density, dtype=float), (n,)).copy()
         if n and not (np.all(np.isfinite(density)) and density.min() > 0.0):
             raise InputError(f"density: min {density.min()!r}: allowed finite numbers > 0")
-        mass = 4.0 / 3.0 * math.pi * radius**3 * density
+        mass = sphere_volume(radius) * density
         self.walls = list(walls)
         names = [w.name for w in self.walls]
         if len(set(names)) != len(names):
@@ -548,7 +549,7 @@ class Scene:
         density = np.broadcast_to(np.asarray(density, dtype=float), (m,)).copy()
         if not (np.all(np.isfinite(density)) and density.min() > 0.0):
             raise InputError(f"add_particles: density min {density.min()!r}: allowed finite numbers > 0")
-        mass = 4.0 / 3.0 * math.pi * radius**3 * density
+        mass = sphere_volume(radius) * density
         limit = estimate_time_step(self.laws, radius, mass, max_stress=self.max_stress,
                                    impact_speed=self.impact_speed).dt_limit
         if self.dt > limit:

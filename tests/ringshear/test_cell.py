@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
+import textwrap
 
 import numpy as np
 import pandas as pd
@@ -12,6 +16,7 @@ from shearlab.cell import CellModel, RingShearCell, build_cell
 from shearlab.engine import Scene, cylinder, plane
 from shearlab.engine.insertion import insert_spheres
 from shearlab.errors import InputError
+from shearlab.run import numpy_simd
 
 from .conftest import TEST_CELL
 
@@ -85,6 +90,38 @@ def test_build_fills_the_annulus_without_overlap(test_material):
     assert scene.contact_count() == 0
     # base bars move with the base, lid bars with the lid
     assert set(np.unique(scene.kin_group[~free])) == {0, 3}
+
+
+# NumPy's loops below AVX-512 (the level AVX2 hosts get): NPY_DISABLE_CPU_FEATURES, read at import
+AVX2_LOOPS = "X86_V4 AVX512_ICL AVX512_SPR"
+
+
+@pytest.mark.skipif("X86_V4" not in numpy_simd().split(),
+                    reason="NumPy has no AVX-512 loops on this host: both processes would run the same loops")
+def test_a_seed_fills_the_same_bed_whatever_loops_numpy_chose(test_material):
+    """The same cell and seed, built and run 400 steps in two processes, one with NumPy's
+    AVX-512 loops and one held to the AVX2 ones (what AVX2 hosts use): positions, velocities,
+    masses equal to the bit (shearlab/engine/portable.py; before it, r**3 and
+    truncnorm.rvs gave other masses and radii, and the quick demo another locus)."""
+    script = textwrap.dedent(f"""
+        import hashlib
+        from shearlab.cell import RingShearCell, build_cell
+        from shearlab.material import Material
+        cell = RingShearCell(inner_radius_m={TEST_CELL.inner_radius_m!r}, outer_radius_m={TEST_CELL.outer_radius_m!r},
+                             fill_height_m={TEST_CELL.fill_height_m!r}, bar_count={TEST_CELL.bar_count!r}, name="test")
+        scene = build_cell(cell, Material.from_yaml({str(test_material.card_path)!r}), seed=3, threads=1).scene
+        scene.advance(400)
+        for name in ("radius", "inv_mass", "pos", "vel", "omega"):
+            print(name, hashlib.sha256(getattr(scene, name).tobytes()).hexdigest())
+        """)
+    outputs = []
+    for disabled in ("", AVX2_LOOPS):
+        env = {**os.environ, "NPY_DISABLE_CPU_FEATURES": disabled}
+        done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        outputs.append(done.stdout)
+    assert outputs[0] == outputs[1]
+    assert outputs[0].count("\n") == 5
 
 
 @pytest.mark.parametrize(

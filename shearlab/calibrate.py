@@ -84,6 +84,7 @@ from shearlab.analysis.replicas import mean_interval
 from shearlab.errors import InputError
 from shearlab.fidelity import Fidelity
 from shearlab.material import Material
+from shearlab.portable import elementwise
 from shearlab.protocol import YieldLocusTest
 from shearlab.tasks import check_scheduler, run_tasks
 
@@ -771,7 +772,7 @@ def line_inverse(values, outputs, target: float, log: bool) -> dict | None:
     ok = np.isfinite(y) & np.isfinite(x)
     x, y = x[ok], y[ok]
     if log:
-        x = np.log10(x)
+        x = elementwise(math.log10, x)  # portable.py: the same line on every host
     if len(x) < 3 or np.unique(x).size < 2:
         return None
     (slope, intercept), cov = np.polyfit(x, y, 1, cov=True)

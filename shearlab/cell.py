@@ -46,9 +46,9 @@ import pandas as pd
 from shearlab.engine import Scene, Servo, cylinder, plane
 from shearlab.engine.scene import LEDGER_COLUMNS
 from shearlab.engine.insertion import insert_spheres
-from shearlab.engine.portable import sphere_volume
 from shearlab.errors import InputError
 from shearlab.material import Material
+from shearlab.portable import sphere_volume
 
 def _fraction(value, where: str) -> float:
     """A fraction from a file: a number or a ratio written ``1/8``."""

@@ -81,7 +81,7 @@ Choices (the seed, del Cid & Mustoe, leaves these open; each is a default a card
   u (Φ(β) − Φ(α)))`` with ``u`` uniform and SciPy's ``ndtr``/``ndtri`` (not
   ``scipy.stats.truncnorm.rvs``, whose NumPy logarithms and exponentials take other last
   bits on AVX-512 hosts, so that one seed filled another bed there: see
-  ``shearlab/engine/portable.py``).
+  ``shearlab/portable.py``).
 """
 
 from __future__ import annotations
@@ -97,9 +97,9 @@ from scipy.special import ndtr, ndtri
 from scipy.stats import truncnorm
 
 from shearlab.engine.laws import FRICTION_LOAD_RULES, FRICTION_LOADS, ContactLaw
-from shearlab.engine.portable import power, sphere_volume
 from shearlab.engine.timestep import DEFAULT_DT_SAFETY, TimeStepEstimate, estimate_time_step, rayleigh_time
 from shearlab.errors import InputError
+from shearlab.portable import power, sphere_volume
 from shearlab.yamlio import read_yaml
 
 __all__ = [

@@ -198,7 +198,7 @@ def compile_target() -> str:
     znver1 and for znver5 wrote the same demo records. A DEM run amplifies round-off into
     another filling's result: the demo's φe was 61.1° on AVX2 hosts and 80.8° on AVX-512
     ones from one source, not through the kernels but through NumPy's AVX-512 loops in the
-    masses and radii (``shearlab/engine/portable.py``, which now computes them). A report
+    masses and radii (``shearlab/portable.py``, which now computes them). A report
     names its target and NumPy's loops (:func:`numpy_simd`) so that two reports can be told
     apart."""
     from llvmlite import binding

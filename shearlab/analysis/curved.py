@@ -28,7 +28,7 @@ from scipy.optimize import brentq, least_squares
 
 from shearlab.analysis.flags import Flag, jsonable
 from shearlab.analysis.mohr import effective_angle_deg
-from shearlab.engine.portable import log, power
+from shearlab.portable import log, power
 
 __all__ = ["CurvedLocus", "fit_warren_spring", "origin_circle_tangent", "preshear_circle_tangent"]
 

@@ -25,6 +25,7 @@ import numpy as np
 
 from shearlab.analysis.flags import Flag, jsonable
 from shearlab.analysis.locus import LocusEvaluation, fit_line
+from shearlab.portable import log
 
 __all__ = [
     "CompactionFit",
@@ -144,7 +145,7 @@ class FlowFunction:
 
 def _loglog_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     """ln y = ln c + e ln x: returns (c, e, R² in log space)."""
-    intercept, exponent, r2 = fit_line(np.log(x), np.log(y))
+    intercept, exponent, r2 = fit_line(log(x), log(y))
     return math.exp(intercept), exponent, r2
 
 

@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shearlab.portable import elementwise
+
 __all__ = [
     "ConsolidationCircle",
     "FLOWABILITY_CLASSES",
@@ -105,7 +107,7 @@ def effective_angle_deg(sigma_1, sigma_2):
     sigma_2 = np.asarray(sigma_2, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = (sigma_1 - sigma_2) / (sigma_1 + sigma_2)
-    return np.degrees(np.arcsin(np.clip(ratio, -1.0, 1.0)))
+    return np.degrees(elementwise(math.asin, np.clip(ratio, -1.0, 1.0)))  # portable.py: same bits on every host
 
 
 #: Jenike's flowability classes by ffc = σ1/σc (Schulze, ch. 3): lower bound, name.

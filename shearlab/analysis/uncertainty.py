@@ -26,6 +26,7 @@ from scipy import stats
 
 from shearlab.analysis.flags import jsonable
 from shearlab.analysis.mohr import consolidation_circle, effective_angle_deg, unconfined_yield_strength
+from shearlab.portable import elementwise
 
 __all__ = ["CI_QUANTITIES", "ConfidenceIntervals", "confidence_intervals", "derived_properties"]
 
@@ -150,7 +151,7 @@ def confidence_intervals(
         tau_star = fitted[None, :] + adjusted[picks]
         draws = tau_star @ (gram_inv @ design.T).T
         bounds["tau_c_kpa"] = _percentiles(draws[:, 0], level)
-        bounds["phi_lin_deg"] = _percentiles(np.degrees(np.arctan(draws[:, 1])), level)
+        bounds["phi_lin_deg"] = _percentiles(np.degrees(elementwise(math.atan, draws[:, 1])), level)
     else:
         raise ValueError(f"unknown confidence-interval method {method!r} (allowed: parametric, bootstrap, none)")
 

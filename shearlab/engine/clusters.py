@@ -15,7 +15,7 @@ import pandas as pd
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from shearlab.engine.portable import power
+from shearlab.portable import power
 
 
 def cluster_labels(n: int, i, j) -> np.ndarray:

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from shearlab.engine.portable import sphere_volume
 from shearlab.errors import InputError
+from shearlab.portable import sphere_volume
 
 
 def _box(bounds, what: str) -> np.ndarray:

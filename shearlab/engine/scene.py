@@ -36,7 +36,6 @@ from shearlab.engine import neighbours as nb
 from shearlab.engine import wall_list as wl
 from shearlab.engine.jit import check_threads
 from shearlab.engine.laws import N_SLOTS, ContactLaw, history_columns
-from shearlab.engine.portable import sphere_volume
 from shearlab.engine.step import (
     CYLINDER_INSIDE,
     CYLINDER_OUTSIDE,
@@ -61,6 +60,7 @@ from shearlab.engine.timestep import DEFAULT_DT_SAFETY, estimate_time_step
 from shearlab.engine.wall_list import always_listed, carry_wall_history, dense_wall_list
 from shearlab.engine.walls import Wall
 from shearlab.errors import InputError, SimulationError
+from shearlab.portable import sphere_volume
 
 _WALL_COLUMNS = ("fx_n", "fy_n", "fz_n", "torque_nm", "x_m", "y_m", "z_m", "angle_rad")
 # chunks of work per thread when a scene runs on more than one: each thread takes its own run

@@ -101,7 +101,7 @@ AVX2_LOOPS = "X86_V4 AVX512_ICL AVX512_SPR"
 def test_a_seed_fills_the_same_bed_whatever_loops_numpy_chose(test_material):
     """The same cell and seed, built and run 400 steps in two processes, one with NumPy's
     AVX-512 loops and one held to the AVX2 ones (what AVX2 hosts use): positions, velocities,
-    masses equal to the bit (shearlab/engine/portable.py; before it, r**3 and
+    masses equal to the bit (shearlab/portable.py; before it, r**3 and
     truncnorm.rvs gave other masses and radii, and the quick demo another locus)."""
     script = textwrap.dedent(f"""
         import hashlib

@@ -1,11 +1,12 @@
-"""shearlab.engine.portable: powers with the C library's bits whatever loops NumPy chose."""
+"""shearlab.portable: elementwise maths with the C library's bits whatever loops NumPy chose."""
 
 import math
 
 import numpy as np
 import pytest
 
-from shearlab.engine.portable import log, power, sphere_volume
+from shearlab.analysis.mohr import effective_angle_deg
+from shearlab.portable import elementwise, log, power, sphere_volume
 
 
 @pytest.mark.parametrize("exponent", [3, 1.0 / 3.0, 1.5, -1.0 / 1.5, 2])
@@ -33,3 +34,20 @@ def test_log_is_the_c_librarys_log_element_by_element():
     assert math.isnan(log(math.nan))
     with pytest.raises(ValueError):
         log(np.array([1.0, 0.0]))
+
+
+@pytest.mark.parametrize("function", [math.asin, math.atan, math.log10, math.exp])
+def test_elementwise_applies_the_math_function_to_every_element(function):
+    values = np.random.default_rng(6).uniform(0.01, 0.99, (3, 400))
+    assert np.array_equal(elementwise(function, values), np.array([[function(v) for v in row] for row in values]))
+    assert elementwise(function, 0.5) == function(0.5)
+
+
+def test_effective_angle_takes_the_c_librarys_arcsin():
+    sigma_1 = np.random.default_rng(8).uniform(20.0, 90.0, 500)
+    sigma_2 = sigma_1 * np.random.default_rng(9).uniform(0.05, 0.6, 500)
+    expected = [math.degrees(math.asin((a - b) / (a + b))) for a, b in zip(sigma_1, sigma_2)]
+    assert np.allclose(effective_angle_deg(sigma_1, sigma_2), expected, rtol=1e-15, atol=0.0)
+    assert np.array_equal(effective_angle_deg(sigma_1, sigma_2),
+                          np.degrees([math.asin((a - b) / (a + b)) for a, b in zip(sigma_1, sigma_2)]))
+    assert effective_angle_deg(30.0, 10.0) == pytest.approx(30.0)

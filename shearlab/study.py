@@ -740,7 +740,8 @@ def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:
     rung = data["rungs"][fidelity.name]
     # what a run of the rung cost where the study ran it (its host, its threads): the error
     # comes with its run time
-    cost = f", {run_time_text(rung)}" if run_time_text(rung) else ""
+    cost = run_time_text(rung)
+    cost = f", {cost}" if cost else ""
     if fidelity.name == data["finest"]:
         return (f"the finest rung of {path} (errors are measured against it{cost}); replica spread φe "
                 f"{_fmt(rung.get('phi_e_deg_spread'), '°')}, τc {_fmt(rung.get('tau_c_kpa_spread'), ' kPa')}")
@@ -751,7 +752,8 @@ def _study_clause(fidelity: Fidelity, path: str, data: dict) -> str:
                            rung.get(f"{output}_finest"), rung.get(f"{output}_error_abs"))
         if text is not None:
             parts.append(f"{label.split(' ')[0]} {text}")
-    of = f", {_test_text(data)}" if _test_text(data) else ""
+    of = _test_text(data)
+    of = f", {of}" if of else ""
     stopped = f", {rung['stopped']} stopped by a guard" if rung.get("stopped") else ""
     # error_estimates.json from before the verdict has none
     verdict = f"; at {100 * CONFIDENCE:.0f} %: {rung['verdict_text']}" if rung.get("verdict_text") else ""

@@ -48,6 +48,7 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from shearlab.analysis import evaluate_test  # noqa: E402
+from shearlab.analysis.convergence import observed_order  # noqa: E402
 from shearlab.cell import build_cell  # noqa: E402
 from shearlab.errors import InputError, SimulationError  # noqa: E402
 from shearlab.material import Material  # noqa: E402
@@ -184,6 +185,37 @@ def summary(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def dt_order(runs: pd.DataFrame):
+    """The time step's observed order from the paired reference, dt-half and dt-quarter runs
+    (``shearlab.analysis.convergence``; refinement 2), pooled over the five shear points, and
+    the preshear τ's on its own; None unless two seeds have all three loci."""
+    ok = runs[runs.outcome == "locus"]
+    levels = [ok[ok.variant == v].set_index("seed") for v in PAIRED]
+    seeds = sorted(set.intersection(*(set(level.index) for level in levels)))
+    if len(seeds) < 2:
+        return None
+    shear = [f"tau_{k + 1}_kpa" for k in range(POINTS)]
+    points = observed_order(*(level.loc[seeds, shear].to_numpy() for level in levels), quantities=shear)
+    pre = observed_order(*(level.loc[seeds, ["tau_pre_kpa"]].to_numpy() for level in levels),
+                         quantities=["tau_pre_kpa"])
+    return points, pre
+
+
+def _order_markdown(points, pre) -> str:
+    lines = ["", f"## Observed order of the time step ({points.seeds} paired seeds; dt, dt/2, dt/4)", "",
+             "| quantity | d1 = τ(dt/2) − τ(dt) (kPa) | d2 = τ(dt/4) − τ(dt/2) (kPa) | τ at dt → 0 (kPa) | error at dt (kPa) |",
+             "|---|---|---|---|---|"]
+    for result in (pre, points):
+        for row in result.to_rows():
+            lines.append(f"| {row['quantity']} | {row['d1']:+.2f} ± {row['d1_se']:.2f} | {row['d2']:+.2f} ± "
+                         f"{row['d2_se']:.2f} | {row['limit']:.2f} | {row['coarse_error']:+.2f} |")
+    for label, result in (("shear points, pooled", points), ("preshear τ", pre)):
+        lines.append(f"\n{label}: d2/d1 = {result.ratio:.3f} ± {result.ratio_se:.3f} (95 % {result.ratio_ci[0]:.2f} "
+                     f"to {result.ratio_ci[1]:.2f}; first order 0.5, second 0.25), observed order "
+                     f"{result.order:.2f}{'' if result.decided else ' (d1 not distinguished from zero: no order)'}")
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", default=",".join(VARIANTS))
@@ -228,14 +260,25 @@ def main() -> None:
     runs.to_csv(args.out / "convergence_runs.csv", index=False)
     table = summary(runs)
     table.to_csv(args.out / "convergence.csv", index=False)
-    (args.out / "convergence.md").write_text(_markdown(table))
+    order = dt_order(runs)
+    (args.out / "convergence.md").write_text(_markdown(table) + (_order_markdown(*order) if order else ""))
     print(table.to_string(index=False))
+    if order:
+        points, pre = order
+        pd.DataFrame(pre.to_rows() + points.to_rows()).to_csv(args.out / "dt_order.csv", index=False)
+        print(_order_markdown(points, pre))
     dt = table[table.variant == "dt-half"]
     if len(dt) and "paired_max_over_ref_spread" in dt and np.isfinite(dt.paired_max_over_ref_spread.iloc[0]):
         ratio = float(dt.paired_max_over_ref_spread.iloc[0])
         print(f"convergence: halving dt moves the shear points (paired, {int(dt.pairs.iloc[0])} seeds) by at most "
               f"{ratio:.2f} reference spreads ({'inside' if ratio < 1 else 'outside'} the replica spread); "
               f"{time.perf_counter() - t0:.0f} s in this call")
+    if order:
+        points = order[0]
+        print(f"dt order: d(dt/4 - dt/2) / d(dt/2 - dt) = {points.ratio:.2f} ± {points.ratio_se:.2f} over the shear "
+              f"points ({points.seeds} paired seeds; first order 0.5, second 0.25): observed order "
+              f"{points.order:.2f}; at the reference dt the shear points lie "
+              f"{np.nanmean(points.coarse_error):+.2f} kPa from their dt -> 0 limit (mean of the five)")
     for variant in ("stiffness-0.01", "stiffness-1"):
         row = table[table.variant == variant]
         if len(row) and np.isfinite(row.max_diff_over_ref_spread.iloc[0]):

@@ -18,21 +18,28 @@ The dt variants are *paired* with the reference: each seed's bed is filled once 
 reference time step, and consolidation, preshear and the shear points then run from that same
 bed at every dt. A fill is a random packing; the paired difference removes the packing's part
 of the spread (a common-random-numbers comparison; the runs still part chaotically after the
-fill, which is the noise left). Stiffness variants change the packing itself and are filled
-anew. (A first version ran in the stability bench's 406-sphere cell, 2.5 diameters deep:
+fill, which is the noise left). Each finished run is stored (``runs/<variant>-seed<k>.json``)
+with its bed's fingerprint, and a rerun does only what is missing: a seed's missing dt
+variants start from its bed filled again and checked against that fingerprint (rows stored
+without one are run again with them). Stiffness variants change the packing itself and are
+filled anew. (A first version ran in the stability bench's 406-sphere cell, 2.5 diameters deep:
 there two runs from the same bed at dt and dt/2 gave shear points 3× apart in either
 direction, so that cell measures noise, not dt; its runs are kept in
 ``reports/convergence/stability-cell/``.)
 
 Per variant: the shear points' mean and spread over the seeds, and the largest difference of
 each shear point's τ from the reference against the reference's spread; for paired variants
-also the mean paired difference and its standard error. A run that stops (too soft for the
-load) is shown with its message. The last line is the verdict for dt.
+also the mean paired difference and its standard error. With dt, dt/2 and dt/4 for two
+seeds or more, the time step's observed order (``shearlab.analysis.convergence``: the ratio
+of the changes from dt/2 to dt/4 and from dt to dt/2, 0.5 for a first-order error) and the
+shear points' limit at dt → 0 (``dt_order.csv``). A run that stops (too soft for the load)
+is shown with its message. The last lines are the verdicts for dt.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import pickle
 import sys
@@ -96,11 +103,15 @@ def _row(variant: str, seed: int, t0: float, stages: list, dt: float, steps: int
     return row
 
 
-def run_paired(task: tuple[int, tuple[str, ...]]) -> list[dict]:
+def run_paired(task: tuple[int, tuple[str, ...], str | None, str | None]) -> list[dict]:
     """One seed's fill at the reference dt, then the saved-preshear locus from that bed at the
     dt of each paired variant (the same stages as ``YieldLocusTest.run``: its plan, and the
-    shear points through ``shearlab.run._run_point``)."""
-    seed, variants = task
+    shear points through ``shearlab.run._run_point``). Each variant's row is written to the
+    runs folder (the task's third item) as soon as it is done, so an interrupted seed keeps
+    its finished variants. Every row carries ``fill_md5``, the filled bed's fingerprint; the
+    task's fourth item, when not None, is the fingerprint its seed's stored rows were run
+    from, and a bed that differs stops the task (no pair of two beds)."""
+    seed, variants, runs_dir, expected_fill = task
     material = scaled_material(Material.from_yaml(CARD), FIDELITY)
     plan = _test("reference").plan()
     t0 = time.perf_counter()
@@ -109,6 +120,11 @@ def run_paired(task: tuple[int, tuple[str, ...]]) -> list[dict]:
                        max_speed_m_s=max(FIDELITY.shear_velocity_mm_s, FIDELITY.servo_speed_mm_s) / 1e3)
     fill = _timed_stage(model, "fill", plan[0][1], FIDELITY)
     filled, fill_time, dt_ref = pickle.dumps(model), time.perf_counter() - t0, model.scene.dt
+    fill_md5 = fill_fingerprint(model)
+    if expected_fill is not None and fill_md5 != expected_fill:
+        raise RuntimeError(f"seed {seed}: the bed filled now ({fill_md5}) is not the one its stored paired runs in "
+                           f"{runs_dir} started from ({expected_fill}; other code or another host kind): move "
+                           f"those runs away to run the seed's variants anew")
     rows = []
     for variant in variants:
         fidelity = replace(FIDELITY, name=variant, **VARIANTS[variant])
@@ -123,10 +139,27 @@ def run_paired(task: tuple[int, tuple[str, ...]]) -> list[dict]:
                 stages += results
         except (InputError, SimulationError) as error:
             rows.append({"variant": variant, "seed": seed, **VARIANTS[variant], "outcome": "stopped",
-                         "message": str(error).splitlines()[0], "wall_time_s": time.perf_counter() - t0})
+                         "message": str(error).splitlines()[0], "wall_time_s": time.perf_counter() - t0,
+                         "fill_md5": fill_md5})
+            if runs_dir is not None:
+                _write_row(Path(runs_dir), rows[-1])
             continue
         rows.append(_row(variant, seed, t0, stages, model.scene.dt, int(sum(s.steps for s in stages))))
+        rows[-1]["fill_md5"] = fill_md5
+        if runs_dir is not None:
+            _write_row(Path(runs_dir), rows[-1])
     return rows
+
+
+def fill_fingerprint(model) -> str:
+    """md5 of a filled bed's positions and radii (which bed a paired run started from)."""
+    digest = hashlib.md5(np.ascontiguousarray(model.scene.pos).tobytes())
+    digest.update(np.ascontiguousarray(model.scene.radius).tobytes())
+    return digest.hexdigest()
+
+
+def _write_row(runs_dir: Path, row: dict) -> None:
+    (runs_dir / f"{row['variant']}-seed{row['seed']}.json").write_text(json.dumps(row, indent=1, default=float))
 
 
 def run_one(task: tuple[str, int]) -> dict:
@@ -142,7 +175,7 @@ def run_one(task: tuple[str, int]) -> dict:
 
 
 def run_any(task) -> list[dict]:
-    """A paired task ``(seed, variants)`` or a single one ``(variant, seed)``."""
+    """A paired task ``(seed, variants, runs folder, fill fingerprint)`` or a single one ``(variant, seed)``."""
     return run_paired(task) if isinstance(task[1], tuple) else [run_one(task)]
 
 
@@ -216,6 +249,39 @@ def _order_markdown(points, pre) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plan(variants: list[str], seeds: list[int], runs_dir: Path) -> tuple[list[dict], dict]:
+    """The stored rows to reuse and the tasks still to run (a paired task per seed, a single
+    one per unpaired variant and seed)."""
+    rows, tasks = [], {}
+    for seed in seeds:
+        missing, stored = [], []
+        for variant in variants:
+            path = runs_dir / f"{variant}-seed{seed}.json"
+            if path.exists():
+                (stored if variant in PAIRED else rows).append(json.loads(path.read_text()))
+            elif variant in PAIRED:
+                missing.append(variant)
+            else:
+                tasks[(variant, seed)] = (variant, seed)
+        reference = runs_dir / f"reference-seed{seed}.json"
+        if missing and "reference" not in variants and reference.exists():
+            stored.append(json.loads(reference.read_text()))  # the pairs' reference, also when not asked for
+        if not missing:
+            rows += stored
+            continue
+        # a seed's missing paired variants start from its bed filled again, checked against
+        # the fingerprint its stored variants carry; stored rows without one (or from two
+        # beds) are run again with the missing ones, so that every pair shares one bed
+        prints = {row.get("fill_md5") for row in stored}
+        if stored and (None in prints or len(prints) > 1):
+            missing, stored = [v for v in PAIRED if v in missing or any(r["variant"] == v for r in stored)], []
+        if "reference" not in missing and not any(r["variant"] == "reference" for r in stored):
+            missing.insert(0, "reference")
+        rows += stored
+        tasks[("paired", seed)] = (seed, tuple(missing), str(runs_dir), prints.pop() if stored else None)
+    return rows, tasks
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variants", default=",".join(VARIANTS))
@@ -230,29 +296,12 @@ def main() -> None:
     seeds = [int(s) for s in args.seeds.split(",")]
     runs_dir = args.out / "runs"  # one file per finished run: a rerun skips it
     runs_dir.mkdir(parents=True, exist_ok=True)
-    rows, single, paired = [], {}, {}
-    for seed in seeds:
-        for variant in variants:
-            path = runs_dir / f"{variant}-seed{seed}.json"
-            if path.exists():
-                rows.append(json.loads(path.read_text()))
-            elif variant in PAIRED:
-                paired.setdefault(seed, []).append(variant)
-            else:
-                single[(variant, seed)] = (variant, seed)
-        if seed in paired and "reference" not in paired[seed]:
-            # the pairs share the reference's fill: it is rerun with them (the same seed gives
-            # the same run, so its stored file is rewritten with the same figures)
-            paired[seed].insert(0, "reference")
-            rows = [r for r in rows if not (r["variant"] == "reference" and r["seed"] == seed)]
-    tasks = {("paired", seed): (seed, tuple(v)) for seed, v in paired.items()}
-    tasks.update({key: value for key, value in single.items()})
+    rows, tasks = plan(variants, seeds, runs_dir)
     t0 = time.perf_counter()
 
     for _key, new_rows in run_tasks(run_any, tasks, jobs=args.jobs):
         for row in new_rows:
-            path = runs_dir / f"{row['variant']}-seed{row['seed']}.json"
-            path.write_text(json.dumps(row, indent=1, default=float))
+            _write_row(runs_dir, row)
             rows.append(row)
             print(f"{row['variant']:15s} seed {row['seed']}  {row['outcome']:7s} {row['wall_time_s']:7.1f} s  "
                   f"{row.get('message', '')[:100]}", flush=True)

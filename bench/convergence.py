@@ -1,8 +1,9 @@
 """Does a quicker run give the same shear points? Time step halved, stiffness scaled.
 
     .venv/bin/python bench/convergence.py [--variants a,b] [--seeds 1,2,3] [--jobs 2] [--out reports/convergence]
+                                          [--card materials/copper-ore-8mc.yaml]
 
-The 8 % mc card at quick fidelity (``protocols/fidelity-quick.yaml``: the quick cell, 876
+The 8 % mc card (or ``--card``) at quick fidelity (``protocols/fidelity-quick.yaml``: the quick cell, 876
 spheres) through the shipped saved-preshear protocol (``protocols/saved-preshear.yaml``,
 five shear points) at 38.7 kPa, for each variant and seed (the seed draws the filling;
 seeds give the replica spread; the reference runs are quick-fidelity replicas of what
@@ -81,11 +82,11 @@ VARIANTS = {
 PAIRED = ("reference", "dt-half", "dt-quarter")  # share each seed's fill
 
 
-def _test(variant: str) -> YieldLocusTest:
-    return load_protocol(PROTOCOL, Material.from_yaml(CARD), sigma_pre_kpa=SIGMA_PRE_KPA)
+def _test(card: Path = CARD) -> YieldLocusTest:
+    return load_protocol(PROTOCOL, Material.from_yaml(card), sigma_pre_kpa=SIGMA_PRE_KPA)
 
 
-POINTS = len(_test("reference").shear_stresses_kpa)
+POINTS = len(_test().shear_stresses_kpa)  # the protocol's fractions of σpre: the same for every card
 
 
 def _row(variant: str, seed: int, t0: float, stages: list, dt: float, steps: int) -> dict:
@@ -103,17 +104,17 @@ def _row(variant: str, seed: int, t0: float, stages: list, dt: float, steps: int
     return row
 
 
-def run_paired(task: tuple[int, tuple[str, ...], str | None, str | None]) -> list[dict]:
+def run_paired(task: tuple[int, tuple[str, ...], str | None, str | None, str]) -> list[dict]:
     """One seed's fill at the reference dt, then the saved-preshear locus from that bed at the
     dt of each paired variant (the same stages as ``YieldLocusTest.run``: its plan, and the
     shear points through ``shearlab.run._run_point``). Each variant's row is written to the
     runs folder (the task's third item) as soon as it is done, so an interrupted seed keeps
     its finished variants. Every row carries ``fill_md5``, the filled bed's fingerprint; the
     task's fourth item, when not None, is the fingerprint its seed's stored rows were run
-    from, and a bed that differs stops the task (no pair of two beds)."""
-    seed, variants, runs_dir, expected_fill = task
-    material = scaled_material(Material.from_yaml(CARD), FIDELITY)
-    plan = _test("reference").plan()
+    from, and a bed that differs stops the task (no pair of two beds). The fifth is the card."""
+    seed, variants, runs_dir, expected_fill, card = task
+    material = scaled_material(Material.from_yaml(card), FIDELITY)
+    plan = _test(card).plan()
     t0 = time.perf_counter()
     model = build_cell(CELL, material, seed=seed, dt_safety=FIDELITY.dt_safety,
                        max_stress_pa=1.5 * SIGMA_PRE_KPA * 1e3,
@@ -162,12 +163,12 @@ def _write_row(runs_dir: Path, row: dict) -> None:
     (runs_dir / f"{row['variant']}-seed{row['seed']}.json").write_text(json.dumps(row, indent=1, default=float))
 
 
-def run_one(task: tuple[str, int]) -> dict:
-    variant, seed = task
+def run_one(task: tuple[str, int, str]) -> dict:
+    variant, seed, card = task
     fidelity = replace(FIDELITY, name=variant, **VARIANTS[variant])
     t0 = time.perf_counter()
     try:
-        result = _test(variant).run(Material.from_yaml(CARD), CELL, fidelity, seed=seed)
+        result = _test(card).run(Material.from_yaml(card), CELL, fidelity, seed=seed)
     except (InputError, SimulationError) as error:
         return {"variant": variant, "seed": seed, **VARIANTS[variant], "outcome": "stopped",
                 "message": str(error).splitlines()[0], "wall_time_s": time.perf_counter() - t0}
@@ -175,8 +176,13 @@ def run_one(task: tuple[str, int]) -> dict:
 
 
 def run_any(task) -> list[dict]:
-    """A paired task ``(seed, variants, runs folder, fill fingerprint)`` or a single one ``(variant, seed)``."""
-    return run_paired(task) if isinstance(task[1], tuple) else [run_one(task)]
+    """A paired task ``(seed, variants, runs folder, fill fingerprint, card)`` or a single one
+    ``(variant, seed, card)``."""
+    rows = run_paired(task) if isinstance(task[1], tuple) else [run_one(task)]
+    card = Path(task[-1]).resolve()
+    for row in rows:
+        row["card"] = str(card.relative_to(ROOT)) if card.is_relative_to(ROOT) else str(card)
+    return rows
 
 
 def summary(runs: pd.DataFrame) -> pd.DataFrame:
@@ -249,7 +255,7 @@ def _order_markdown(points, pre) -> str:
     return "\n".join(lines) + "\n"
 
 
-def plan(variants: list[str], seeds: list[int], runs_dir: Path) -> tuple[list[dict], dict]:
+def plan(variants: list[str], seeds: list[int], runs_dir: Path, card: Path = CARD) -> tuple[list[dict], dict]:
     """The stored rows to reuse and the tasks still to run (a paired task per seed, a single
     one per unpaired variant and seed)."""
     rows, tasks = [], {}
@@ -262,7 +268,7 @@ def plan(variants: list[str], seeds: list[int], runs_dir: Path) -> tuple[list[di
             elif variant in PAIRED:
                 missing.append(variant)
             else:
-                tasks[(variant, seed)] = (variant, seed)
+                tasks[(variant, seed)] = (variant, seed, str(card))
         reference = runs_dir / f"reference-seed{seed}.json"
         if missing and "reference" not in variants and reference.exists():
             stored.append(json.loads(reference.read_text()))  # the pairs' reference, also when not asked for
@@ -278,7 +284,7 @@ def plan(variants: list[str], seeds: list[int], runs_dir: Path) -> tuple[list[di
         if "reference" not in missing and not any(r["variant"] == "reference" for r in stored):
             missing.insert(0, "reference")
         rows += stored
-        tasks[("paired", seed)] = (seed, tuple(missing), str(runs_dir), prints.pop() if stored else None)
+        tasks[("paired", seed)] = (seed, tuple(missing), str(runs_dir), prints.pop() if stored else None, str(card))
     return rows, tasks
 
 
@@ -288,7 +294,12 @@ def main() -> None:
     parser.add_argument("--seeds", default="1,2")
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--out", type=Path, default=ROOT / "reports" / "convergence")
+    parser.add_argument("--card", type=Path, default=CARD, help="material card (default: the 8 %% mc card)")
     args = parser.parse_args()
+    try:
+        Material.from_yaml(args.card)
+    except InputError as error:
+        parser.error(str(error))
     variants = [v for v in args.variants.split(",") if v]
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:
@@ -296,7 +307,7 @@ def main() -> None:
     seeds = [int(s) for s in args.seeds.split(",")]
     runs_dir = args.out / "runs"  # one file per finished run: a rerun skips it
     runs_dir.mkdir(parents=True, exist_ok=True)
-    rows, tasks = plan(variants, seeds, runs_dir)
+    rows, tasks = plan(variants, seeds, runs_dir, args.card)
     t0 = time.perf_counter()
 
     for _key, new_rows in run_tasks(run_any, tasks, jobs=args.jobs):

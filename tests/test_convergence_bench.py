@@ -28,19 +28,21 @@ def test_missing_paired_variants_reuse_the_stored_bed_or_rerun_the_seed(tmp_path
     _store(tmp_path, "stiffness-1", 4)
     rows, tasks = convergence.plan(["reference", "dt-half", "dt-quarter", "stiffness-1"], [1, 2, 3, 4],
                                    tmp_path)
-    assert tasks[("paired", 1)] == (1, ("dt-quarter",), str(tmp_path), "aa")
-    assert tasks[("paired", 2)] == (2, ("reference", "dt-half", "dt-quarter"), str(tmp_path), None)
-    assert tasks[("paired", 3)] == (3, ("reference", "dt-half", "dt-quarter"), str(tmp_path), None)
-    assert tasks[("paired", 4)] == (4, ("reference", "dt-half", "dt-quarter"), str(tmp_path), None)
-    assert tasks[("stiffness-1", 1)] == ("stiffness-1", 1) and ("stiffness-1", 4) not in tasks
+    card = str(convergence.CARD)
+    assert tasks[("paired", 1)] == (1, ("dt-quarter",), str(tmp_path), "aa", card)
+    assert tasks[("paired", 2)] == (2, ("reference", "dt-half", "dt-quarter"), str(tmp_path), None, card)
+    assert tasks[("paired", 3)] == (3, ("reference", "dt-half", "dt-quarter"), str(tmp_path), None, card)
+    assert tasks[("paired", 4)] == (4, ("reference", "dt-half", "dt-quarter"), str(tmp_path), None, card)
+    assert tasks[("stiffness-1", 1)] == ("stiffness-1", 1, card) and ("stiffness-1", 4) not in tasks
     assert sorted((r["variant"], r["seed"]) for r in rows) == [("dt-half", 1), ("reference", 1), ("stiffness-1", 4)]
 
 
 def test_a_paired_variant_alone_brings_its_reference(tmp_path):
     _store(tmp_path, "reference", 1, "aa")
-    rows, tasks = convergence.plan(["dt-quarter"], [1, 5], tmp_path)
-    assert tasks[("paired", 1)] == (1, ("dt-quarter",), str(tmp_path), "aa")
-    assert tasks[("paired", 5)] == (5, ("reference", "dt-quarter"), str(tmp_path), None)
+    card = "materials/copper-ore-8mc-plastic-limit.yaml"
+    rows, tasks = convergence.plan(["dt-quarter"], [1, 5], tmp_path, card)
+    assert tasks[("paired", 1)] == (1, ("dt-quarter",), str(tmp_path), "aa", card)
+    assert tasks[("paired", 5)] == (5, ("reference", "dt-quarter"), str(tmp_path), None, card)
     assert [(r["variant"], r["seed"]) for r in rows] == [("reference", 1)]
 
 

@@ -89,13 +89,20 @@ def _test(card: Path = CARD) -> YieldLocusTest:
 POINTS = len(_test().shear_stresses_kpa)  # the protocol's fractions of σpre: the same for every card
 
 
+def _preshear_mm(stages: list) -> float:
+    """How far the (first) preshear sheared before its steady-state criterion stopped it: on a
+    card whose bed hardens through the preshear this sets the shear points."""
+    shear = next(stage.records.shear_displacement_mm for stage in stages if stage.kind == "preshear")
+    return float(shear.iloc[-1] - shear.iloc[0])
+
+
 def _row(variant: str, seed: int, t0: float, stages: list, dt: float, steps: int) -> dict:
     points = shear_points_frame(stages, variant)
     shear = points[points.kind == "shear"].reset_index(drop=True)
     pre = points[points.kind == "preshear"].iloc[0]
     row = {"variant": variant, "seed": seed, **VARIANTS[variant], "outcome": "locus",
            "wall_time_s": time.perf_counter() - t0, "dt_s": dt, "steps": steps,
-           "tau_pre_kpa": float(pre.tau_kpa),
+           "tau_pre_kpa": float(pre.tau_kpa), "preshear_mm": _preshear_mm(stages),
            **{f"tau_{k + 1}_kpa": float(t) for k, t in enumerate(shear.tau_kpa)},
            **{f"sigma_{k + 1}_kpa": float(s) for k, s in enumerate(shear.sigma_kpa)}}
     if (points.kind == "shear").sum() >= 2:

@@ -342,10 +342,14 @@ def main() -> None:
               f"{time.perf_counter() - t0:.0f} s in this call")
     if order:
         points = order[0]
-        print(f"dt order: d(dt/4 - dt/2) / d(dt/2 - dt) = {points.ratio:.2f} ± {points.ratio_se:.2f} over the shear "
-              f"points ({points.seeds} paired seeds; first order 0.5, second 0.25): observed order "
-              f"{points.order:.2f}; at the reference dt the shear points lie "
-              f"{np.nanmean(points.coarse_error):+.2f} kPa from their dt -> 0 limit (mean of the five)")
+        head = (f"dt order: d(dt/4 - dt/2) / d(dt/2 - dt) = {points.ratio:.2f} ± {points.ratio_se:.2f} over the shear "
+                f"points ({points.seeds} paired seeds; first order 0.5, second 0.25): ")
+        if np.isfinite(points.order):
+            print(head + f"observed order {points.order:.2f}; at the reference dt the shear points lie "
+                  f"{float(np.mean(points.coarse_error)):+.2f} kPa from their dt -> 0 limit (mean of the five)")
+        else:
+            print(head + f"no order (the changes are not a converging sequence at these seeds: mean d1 "
+                  f"{float(np.mean(points.d1)):+.2f} kPa, d2 {float(np.mean(points.d2)):+.2f} kPa over the five points)")
     for variant in ("stiffness-0.01", "stiffness-1"):
         row = table[table.variant == variant]
         if len(row) and np.isfinite(row.max_diff_over_ref_spread.iloc[0]):

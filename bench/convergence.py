@@ -148,12 +148,12 @@ def run_paired(task: tuple[int, tuple[str, ...], str | None, str | None, str]) -
         except (InputError, SimulationError) as error:
             rows.append({"variant": variant, "seed": seed, **VARIANTS[variant], "outcome": "stopped",
                          "message": str(error).splitlines()[0], "wall_time_s": time.perf_counter() - t0,
-                         "fill_md5": fill_md5})
+                         "fill_md5": fill_md5, "card": _card_name(card)})
             if runs_dir is not None:
                 _write_row(Path(runs_dir), rows[-1])
             continue
         rows.append(_row(variant, seed, t0, stages, model.scene.dt, int(sum(s.steps for s in stages))))
-        rows[-1]["fill_md5"] = fill_md5
+        rows[-1].update(fill_md5=fill_md5, card=_card_name(card))
         if runs_dir is not None:
             _write_row(Path(runs_dir), rows[-1])
     return rows
@@ -178,18 +178,21 @@ def run_one(task: tuple[str, int, str]) -> dict:
         result = _test(card).run(Material.from_yaml(card), CELL, fidelity, seed=seed)
     except (InputError, SimulationError) as error:
         return {"variant": variant, "seed": seed, **VARIANTS[variant], "outcome": "stopped",
-                "message": str(error).splitlines()[0], "wall_time_s": time.perf_counter() - t0}
-    return _row(variant, seed, t0, result.stages, result.facts["dt_s"], result.facts["steps"])
+                "message": str(error).splitlines()[0], "wall_time_s": time.perf_counter() - t0,
+                "card": _card_name(card)}
+    return {**_row(variant, seed, t0, result.stages, result.facts["dt_s"], result.facts["steps"]),
+            "card": _card_name(card)}
 
 
 def run_any(task) -> list[dict]:
     """A paired task ``(seed, variants, runs folder, fill fingerprint, card)`` or a single one
     ``(variant, seed, card)``."""
-    rows = run_paired(task) if isinstance(task[1], tuple) else [run_one(task)]
-    card = Path(task[-1]).resolve()
-    for row in rows:
-        row["card"] = str(card.relative_to(ROOT)) if card.is_relative_to(ROOT) else str(card)
-    return rows
+    return run_paired(task) if isinstance(task[1], tuple) else [run_one(task)]
+
+
+def _card_name(card) -> str:
+    path = Path(card).resolve()
+    return str(path.relative_to(ROOT)) if path.is_relative_to(ROOT) else str(path)
 
 
 def summary(runs: pd.DataFrame) -> pd.DataFrame:

@@ -320,9 +320,10 @@ def main() -> None:
     rows, tasks = plan(variants, seeds, runs_dir, args.card)
     t0 = time.perf_counter()
 
-    for _key, new_rows in run_tasks(run_any, tasks, jobs=args.jobs):
+    for key, new_rows in run_tasks(run_any, tasks, jobs=args.jobs):
         for row in new_rows:
-            _write_row(runs_dir, row)
+            if key[0] != "paired":  # a paired task stores each of its rows as it finishes
+                _write_row(runs_dir, row)
             rows.append(row)
             print(f"{row['variant']:15s} seed {row['seed']}  {row['outcome']:7s} {row['wall_time_s']:7.1f} s  "
                   f"{row.get('message', '')[:100]}", flush=True)
@@ -331,12 +332,13 @@ def main() -> None:
     table = summary(runs)
     table.to_csv(args.out / "convergence.csv", index=False)
     order = dt_order(runs)
-    (args.out / "convergence.md").write_text(_markdown(table) + (_order_markdown(*order) if order else ""))
+    order_text = _order_markdown(*order) if order else ""
+    (args.out / "convergence.md").write_text(_markdown(table) + order_text)
     print(table.to_string(index=False))
     if order:
         points, pre = order
         pd.DataFrame(pre.to_rows() + points.to_rows()).to_csv(args.out / "dt_order.csv", index=False)
-        print(_order_markdown(points, pre))
+        print(order_text)
     dt = table[table.variant == "dt-half"]
     if len(dt) and "paired_max_over_ref_spread" in dt and np.isfinite(dt.paired_max_over_ref_spread.iloc[0]):
         ratio = float(dt.paired_max_over_ref_spread.iloc[0])

@@ -52,7 +52,10 @@ def table(runs: list[dict]) -> str:
     lines = [head, "|" + "---|" * 7]
     for run in runs:
         f, r = run["figures"], run["ratios"]
-        pair = lambda code, n: f"{f.get((code, n, 1), float('nan')):.2f} / {f.get((code, n, 2), float('nan')):.2f}"  # noqa: E731
+
+        def pair(code: str, n: int) -> str:  # one and two cores
+            return f"{f.get((code, n, 1), float('nan')):.2f} / {f.get((code, n, 2), float('nan')):.2f}"
+
         met = sum(r[c] >= TARGET for c in CASES)
         label = re.search(r"\(([^()]*)\)\s*$", run["note"])
         name = run["file"] + (f" ({label.group(1)})" if label else "")
